@@ -43,6 +43,7 @@
 //! * [`tss_emulation`]: Eq. 2 (the km/h unit quirk), PWM helper.
 //! * [`set_velocity`]: grip -> set velocity curve with dead band.
 //! * [`velocity_controller`]: adaptive PI, Eqs. 6-10.
+//! * [`throttle_map`]: air-charge demand to valve opening (throttle linearisation).
 //! * [`cruise`], [`driving_mode`], [`failsafe`], [`can_protocol`], and [`Mecu`] tying them.
 //!
 //! Determinism: f32 arithmetic only (+ - * / comparisons, no transcendental functions, no
@@ -59,6 +60,7 @@ pub mod mecu;
 pub mod params;
 pub mod reference;
 pub mod set_velocity;
+pub mod throttle_map;
 pub mod tss_emulation;
 pub mod velocity_controller;
 pub mod wheel_speed;

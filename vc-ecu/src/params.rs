@@ -79,6 +79,11 @@ pub struct PiParams {
     pub t_i_min: f32,
     /// See [`PiParams::t_i_min`].
     pub t_i_max: f32,
+    /// Overspeed beyond which the integrator is reset, km/h (choice, not in the paper's
+    /// table: Eq. 9's band made asymmetric so that the throttle closes at once on a sudden
+    /// downhill; 0.5 km/h lies just above the paper's 0.3 km/h overshoot tolerance, so a
+    /// controller within its requirement never trips it on level road).
+    pub overspeed_reset_kmh: f32,
 }
 
 /// Controller parameters found in simulation (paper table, columns P, I_sim, T_I,sim).
@@ -97,6 +102,7 @@ pub const PI_SIM: PiParams = PiParams {
     i_term_max: 100.0,
     t_i_min: 0.0,
     t_i_max: 100.0,
+    overspeed_reset_kmh: 0.5,
 };
 
 /// Controller parameters optimised for driveability in the road test (paper table, columns P,
@@ -116,6 +122,7 @@ pub const PI_ROAD: PiParams = PiParams {
     i_term_max: 100.0,
     t_i_min: 0.0,
     t_i_max: 100.0,
+    overspeed_reset_kmh: 0.5,
 };
 
 /// Which column pair of the controller table is in use; selectable at run time.

@@ -28,19 +28,28 @@
 //!   (anti-windup), and it is not moved further into a saturated output (conditional
 //!   integration). The throttle command `Pos_thr` is clamped to 0..100 %.
 //!
-//! Closed loop in `mb-sim`: with these choices the road set overshoots 0.6 km/h in S1 and
-//! 0.85 km/h at the full-grip step (requirement 0.3 km/h). The other readings were measured
-//! too: the simulation set, Os in Eq. 8, km/h x s, back-calculation, holding the integrator
-//! while the error shrinks, the signed gate and v_max. None meets every requirement, so none
-//! was adopted. The crate README has the table.
+//! * Eq. 9 band, overspeed side (not in the paper): the integrator is also reset while the
+//!   vehicle is more than [`PiParams::overspeed_reset_kmh`] (0.5 km/h) above the set velocity,
+//!   so on a sudden downhill the throttle closes at once instead of waiting for the integrator
+//!   to unwind at K_I x dev per sample (S2: 2.8 km/h overshoot without it, 0.56 with it).
+//! * Output: Eq. 10's `Pos_thr` is read as an air-charge demand and turned into a valve
+//!   opening by [`crate::throttle_map`] (the paper's simulation had a linear throttle; the
+//!   real butterfly is strongly progressive). Limits and conditional integration apply to the
+//!   demand.
+//!
+//! Closed loop in `mb-sim` (road set, seed 1): S1 overshoot 0.15 km/h, at most 0.29 km/h at
+//! any step-test step above 11 km/h, S2 overshoot 0.56 km/h. Without the linearisation the
+//! same gains overshoot 0.6 km/h in S1 and 0.85 km/h at the full-grip step; the crate README
+//! has the table of every reading that was measured.
 //!
 //! Determinism: only +, -, *, / and comparisons on f32, never fused (Rust does not contract
 //! `a * b + c` into an FMA unless `mul_add` is written), so host and Cortex-M4F agree bit for
 //! bit.
 
 use crate::params::{PiParamSet, PiParams, V_MAX_KMH};
+use crate::throttle_map::valve_for_demand;
 
-/// Throttle command limits, %.
+/// Limits of the demand Pos_thr, %.
 pub const THROTTLE_MIN_PCT: f32 = 0.0;
 /// See [`THROTTLE_MIN_PCT`].
 pub const THROTTLE_MAX_PCT: f32 = 100.0;
@@ -102,7 +111,9 @@ pub struct PiStep {
     pub p_term: f32,
     /// Clamped I term, %.
     pub i_term: f32,
-    /// Pos_thr, the throttle command, 0..100 %.
+    /// Pos_thr = P + I, the air-charge demand, 0..100 %.
+    pub demand_pct: f32,
+    /// The valve opening for that demand ([`crate::throttle_map`]), 0..100 %: the command.
     pub throttle_pct: f32,
 }
 
@@ -167,7 +178,8 @@ impl VelocityController {
             IntegratorGate::Band => dev.abs(),
             IntegratorGate::Signed => dev,
         };
-        let enabled = gated <= g.t_i;
+        let enabled = gated <= g.t_i
+            && (self.gate == IntegratorGate::Signed || dev >= -p.overspeed_reset_kmh);
         let p_term = (g.kp * dev).clamp(p.p_term_min, p.p_term_max);
 
         if enabled {
@@ -192,14 +204,15 @@ impl VelocityController {
         }
 
         let i_term = (g.ki * self.integral).clamp(p.i_term_min, p.i_term_max);
-        let throttle = (p_term + i_term).clamp(THROTTLE_MIN_PCT, THROTTLE_MAX_PCT);
+        let demand = (p_term + i_term).clamp(THROTTLE_MIN_PCT, THROTTLE_MAX_PCT);
         PiStep {
             dev_kmh: dev,
             gains: g,
             integrator_enabled: enabled,
             p_term,
             i_term,
-            throttle_pct: throttle,
+            demand_pct: demand,
+            throttle_pct: valve_for_demand(demand),
         }
     }
 }
@@ -247,7 +260,8 @@ mod tests {
         assert!(close(s.p_term, kp * 3.0));
         assert!(close(c.integral(), 3.0));
         assert!(close(s.i_term, ki * 3.0));
-        assert!(close(s.throttle_pct, kp * 3.0 + ki * 3.0));
+        assert!(close(s.demand_pct, kp * 3.0 + ki * 3.0));
+        assert!(close(s.throttle_pct, valve_for_demand(kp * 3.0 + ki * 3.0)));
     }
 
     #[test]
@@ -296,6 +310,28 @@ mod tests {
         let s = c.step(30.0, 30.1);
         assert!(s.throttle_pct > 0.0);
         assert!(c.integral() < before);
+    }
+
+    #[test]
+    fn overspeed_beyond_the_reset_band_dumps_the_integrator() {
+        let mut c = VelocityController::new(PiParamSet::Road);
+        for _ in 0..500 {
+            c.step(45.0, 44.0);
+        }
+        let charged = c.integral();
+        assert!(charged > 0.0);
+        // 0.4 km/h over the set velocity: still integrating, unwinding.
+        let s = c.step(45.0, 45.4);
+        assert!(s.integrator_enabled);
+        assert!(c.integral() < charged);
+        assert!(s.throttle_pct > 0.0);
+        // 0.6 km/h over (> PI_ROAD.overspeed_reset_kmh): reset, P alone closes the valve.
+        const { assert!(PI_ROAD.overspeed_reset_kmh < 0.6) };
+        let s = c.step(45.0, 45.6);
+        assert!(!s.integrator_enabled);
+        assert_eq!(c.integral(), 0.0);
+        assert_eq!(s.demand_pct, 0.0);
+        assert_eq!(s.throttle_pct, 0.0);
     }
 
     #[test]

@@ -126,7 +126,8 @@ pub fn config_for(req: &SimulateRequest) -> Result<SimConfig, String> {
     Ok(cfg)
 }
 
-/// Run `cfg` and write its recording below `out_dir` (session 1). Returns the run and files.
+/// Run `cfg` and write its recording below `out_dir` (session `cfg.session`). Returns the run
+/// and files.
 pub fn run_to_dir(cfg: &SimConfig, out_dir: &Path) -> Result<(RunOutput, Vec<PathBuf>), String> {
     let mbc = cfg.mb_config();
     let split = SplitPolicy {
@@ -141,7 +142,7 @@ pub fn run_to_dir(cfg: &SimConfig, out_dir: &Path) -> Result<(RunOutput, Vec<Pat
         header_template(),
         cfg.mb_config_text.as_bytes(),
         split,
-        1,
+        cfg.session,
         rtc_at_zero_us,
     );
     let out = run(cfg, &mut rec);
@@ -210,6 +211,10 @@ pub fn simulate(req: &SimulateRequest) -> Result<String, String> {
     Ok(msg)
 }
 
+/// Start-time spacing of the bundled rides, s: ride `k` (session `k`) powers up `2 (k - 1)`
+/// hours after the first, so the longest (the road cycle, ~1.7 h) does not overlap the next.
+pub const SAMPLE_RIDE_SPACING_S: u64 = 2 * 3600;
+
 /// The sample-log set: every scenario in both modes, seed [`SAMPLE_SEED`], into
 /// `<dir>/<scenario>-<mode>/`. The road cycle is simulated in full but, to fit the folder's size
 /// budget, recorded with [`LONG_RIDE_MB_CONFIG`] and only for its first
@@ -218,8 +223,12 @@ pub fn simulate(req: &SimulateRequest) -> Result<String, String> {
 pub fn write_sample_logs(dir: &Path) -> Result<String, String> {
     let mut summary =
         String::from("# mb-host simulate all: totals of each bundled ride (seed 1)\n");
+    let mut session = 0;
     for name in scenario::NAMES {
         for mode in [Mode::Original, Mode::Vc] {
+            // One card, one ride after another: its own session, its own start time (the
+            // host would merge two rides with the same device, session and start).
+            session += 1;
             let sub = dir.join(format!("{name}-{}", mode.name()));
             if sub.exists() {
                 fs::remove_dir_all(&sub).map_err(|e| format!("{}: {e}", sub.display()))?;
@@ -227,6 +236,8 @@ pub fn write_sample_logs(dir: &Path) -> Result<String, String> {
             let s = scenario::by_name(name, SAMPLE_SEED)
                 .ok_or_else(|| format!("unknown scenario {name}"))?;
             let mut cfg = SimConfig::new(s, mode, SAMPLE_SEED);
+            cfg.session = session;
+            cfg.rtc_epoch_s += u64::from(session - 1) * SAMPLE_RIDE_SPACING_S;
             if name == "road-cycle" {
                 cfg.set_mb_config(LONG_RIDE_MB_CONFIG)?;
                 cfg.recording_stop_at_m = Some(SAMPLE_ROAD_CYCLE_RECORDED_M);

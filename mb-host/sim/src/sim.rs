@@ -60,6 +60,8 @@ pub struct SimConfig {
     pub trace: bool,
     /// UTC of monotonic 0, s since the Unix epoch.
     pub rtc_epoch_s: u64,
+    /// Session number of the recording on the card (`<session>/` folder, header field).
+    pub session: u32,
     /// The rider presses "stop recording" on the HMI once this distance is passed, m (the
     /// simulation itself goes on to the end of the scenario).
     pub recording_stop_at_m: Option<f64>,
@@ -116,6 +118,7 @@ impl SimConfig {
             sample_period_us: CONTROL_PERIOD_US,
             trace: false,
             rtc_epoch_s: RTC_EPOCH_S,
+            session: 1,
             recording_stop_at_m: None,
             mb_config_text: DEFAULT_MB_CONFIG.to_string(),
             mb_config: mb_firmware::config::parse(DEFAULT_MB_CONFIG.as_bytes()).unwrap_or_default(),

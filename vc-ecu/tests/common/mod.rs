@@ -328,10 +328,12 @@ impl Rig {
             return;
         }
         let v = self.v_ms;
+        // A progressive butterfly: the engine's air charge follows the valve characteristic
+        // the MECU is calibrated with (vc_ecu::throttle_map).
         let throttle = if self.last.ignition_relay == scooter_bus::IgnitionRelay::Open {
             0.0
         } else {
-            f64::from(self.tva_pos) / 100.0
+            f64::from(vc_ecu::throttle_map::charge_for_valve(self.tva_pos)) / 100.0
         };
         let m = 179.0;
         let m_eff = m + (0.327 + 1.3228) / (0.226f64 * 0.226);

@@ -11,6 +11,7 @@ use vc_ecu::params::{
     WHEEL_CIRCUMFERENCE_M, WSS_STANDSTILL_TIMEOUT_US, WSS_TIMER_HZ, WSS_XCHECK_ABS_KMH,
     WSS_XCHECK_TIME_US,
 };
+use vc_ecu::throttle_map::valve_for_demand;
 use vc_ecu::tss_emulation::{emulated_tss_hz, pwm_setting};
 use vc_ecu::velocity_controller::{gains, IntegratorGate, VelocityController};
 use vc_ecu::wheel_speed::{
@@ -286,7 +287,8 @@ fn eq10_first_step_hand_computed() {
     assert!(close(s.p_term, kp * 3.0));
     assert!(close(c.integral(), 3.0));
     assert!(close(s.i_term, ki * 3.0));
-    assert!(close(s.throttle_pct, kp * 3.0 + ki * 3.0));
+    assert!(close(s.demand_pct, kp * 3.0 + ki * 3.0));
+    assert!(close(s.throttle_pct, valve_for_demand(kp * 3.0 + ki * 3.0)));
 }
 
 fn integrator_is_a_per_sample_sum() {
