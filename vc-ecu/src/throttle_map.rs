@@ -69,34 +69,33 @@ pub const FULL_POWER_DEMAND_PCT: f32 = 95.0;
 /// Throttle-valve opening, %, for an air-charge demand in %. Monotonic, 0 -> 0, at and above
 /// [`FULL_POWER_DEMAND_PCT`] -> 100; NaN reads 0 (closed).
 pub fn valve_for_demand(demand_pct: f32) -> f32 {
-    if demand_pct.is_nan() || demand_pct <= 0.0 {
-        return 0.0;
-    }
     let charge = demand_pct * (100.0 / FULL_POWER_DEMAND_PCT);
-    let mut prev = VALVE_CHARACTERISTIC[0];
-    for p in VALVE_CHARACTERISTIC.iter().skip(1) {
-        if charge <= p.charge_pct {
-            let f = (charge - prev.charge_pct) / (p.charge_pct - prev.charge_pct);
-            return prev.valve_pct + f * (p.valve_pct - prev.valve_pct);
-        }
-        prev = *p;
-    }
-    100.0
+    interpolate(charge, |p| p.charge_pct, |p| p.valve_pct)
 }
 
 /// The characteristic read the other way: relative air charge, %, for a valve opening in %
 /// (for diagnostics and test plants). NaN reads 0.
 pub fn charge_for_valve(valve_pct: f32) -> f32 {
-    if valve_pct.is_nan() || valve_pct <= 0.0 {
+    interpolate(valve_pct, |p| p.valve_pct, |p| p.charge_pct)
+}
+
+/// Piecewise-linear lookup in [`VALVE_CHARACTERISTIC`] from one column to the other. Both
+/// columns run from 0 to 100: below (and NaN) reads 0, above reads 100.
+fn interpolate(
+    x: f32,
+    input: fn(&CharacteristicPoint) -> f32,
+    output: fn(&CharacteristicPoint) -> f32,
+) -> f32 {
+    if x.is_nan() || x <= 0.0 {
         return 0.0;
     }
-    let mut prev = VALVE_CHARACTERISTIC[0];
-    for p in VALVE_CHARACTERISTIC.iter().skip(1) {
-        if valve_pct <= p.valve_pct {
-            let f = (valve_pct - prev.valve_pct) / (p.valve_pct - prev.valve_pct);
-            return prev.charge_pct + f * (p.charge_pct - prev.charge_pct);
+    let mut prev = &VALVE_CHARACTERISTIC[0];
+    for p in &VALVE_CHARACTERISTIC[1..] {
+        if x <= input(p) {
+            let f = (x - input(prev)) / (input(p) - input(prev));
+            return output(prev) + f * (output(p) - output(prev));
         }
-        prev = *p;
+        prev = p;
     }
     100.0
 }
