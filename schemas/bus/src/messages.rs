@@ -23,7 +23,108 @@ const fn flag(
     SignalSpec::enumerated(name, start, 1, choices)
 }
 
-/// Decoding context: checked payload plus the message name for errors.
+/// How a field's type is packed into and read back from its signal: the rounding, saturation
+/// and range rules of the typed codec, once per type. Each message's `encode`/`decode` (made
+/// by [`codec!`]) is this, field by field, in the order its struct lists them.
+trait Field: Sized {
+    /// Writes the value into `data`, rounded to the nearest step and saturated to the signal's
+    /// range (NaN -> minimum).
+    fn write(&self, signal: &SignalSpec, data: &mut [u8; 8]);
+
+    /// Reads the value, rejecting raw values outside the range or the value table.
+    fn read(signal: &SignalSpec, frame: &Reader) -> Result<Self, DecodeError>;
+}
+
+/// Writes a raw value saturated to the signal's range.
+fn insert_saturated(signal: &SignalSpec, data: &mut [u8; 8], raw: i64) {
+    signal.insert_raw(data, raw.clamp(signal.raw_min(), signal.raw_max()));
+}
+
+impl Field for f32 {
+    fn write(&self, signal: &SignalSpec, data: &mut [u8; 8]) {
+        signal.insert_physical(data, f64::from(*self));
+    }
+
+    fn read(signal: &SignalSpec, frame: &Reader) -> Result<Self, DecodeError> {
+        Ok(signal.to_physical(frame.raw(signal)?) as f32)
+    }
+}
+
+impl Field for bool {
+    fn write(&self, signal: &SignalSpec, data: &mut [u8; 8]) {
+        insert_saturated(signal, data, i64::from(*self));
+    }
+
+    fn read(signal: &SignalSpec, frame: &Reader) -> Result<Self, DecodeError> {
+        Ok(frame.raw(signal)? != 0)
+    }
+}
+
+/// Counts, whole units and ids.
+macro_rules! integer_fields {
+    ($($t:ty),+) => {$(
+        impl Field for $t {
+            fn write(&self, signal: &SignalSpec, data: &mut [u8; 8]) {
+                insert_saturated(signal, data, i64::from(*self));
+            }
+
+            fn read(signal: &SignalSpec, frame: &Reader) -> Result<Self, DecodeError> {
+                let raw = frame.raw(signal)?;
+                <$t>::try_from(raw).map_err(|_| frame.out_of_range(signal, raw))
+            }
+        }
+    )+};
+}
+
+integer_fields!(u8, u16, u32);
+
+/// Value tables: written as their raw value, read through `from_raw` (a raw value missing
+/// from the table is `InvalidEnum`).
+macro_rules! enum_fields {
+    ($($t:ident),+ $(,)?) => {$(
+        impl Field for $t {
+            fn write(&self, signal: &SignalSpec, data: &mut [u8; 8]) {
+                insert_saturated(signal, data, i64::from(self.raw()));
+            }
+
+            fn read(signal: &SignalSpec, frame: &Reader) -> Result<Self, DecodeError> {
+                frame.choice(signal, $t::from_raw)
+            }
+        }
+    )+};
+}
+
+enum_fields!(
+    TvaRequest,
+    TpsStatus,
+    TvaStatus,
+    TvaError,
+    DrivingMode,
+    TssSource,
+    IgnitionRelay,
+    FailSafeClass,
+    CruiseState,
+    DrivingModeRequest,
+    CruiseRequest,
+    RecordingRequest,
+    NodeState,
+    RecordingState,
+    CardState,
+);
+
+impl Field for ActiveErrors {
+    fn write(&self, signal: &SignalSpec, data: &mut [u8; 8]) {
+        insert_saturated(signal, data, i64::from(self.bits()));
+    }
+
+    fn read(signal: &SignalSpec, frame: &Reader) -> Result<Self, DecodeError> {
+        let bits = u8::read(signal, frame)?;
+        ActiveErrors::from_bits(bits).ok_or_else(|| frame.out_of_range(signal, i64::from(bits)))
+    }
+}
+
+/// A received payload, its length and (if protected) checksum checked, plus the message name
+/// for errors.
 struct Reader {
     name: &'static str,
     data: [u8; 8],
@@ -49,25 +150,9 @@ impl Reader {
         })
     }
 
+    /// Raw value of `signal`, checked against its range.
     fn raw(&self, signal: &SignalSpec) -> Result<i64, DecodeError> {
         signal.checked_raw(self.name, &self.data)
-    }
-
-    fn f32(&self, signal: &SignalSpec) -> Result<f32, DecodeError> {
-        Ok(signal.to_physical(self.raw(signal)?) as f32)
-    }
-
-    fn int<T: TryFrom<i64>>(&self, signal: &SignalSpec) -> Result<T, DecodeError> {
-        let raw = self.raw(signal)?;
-        T::try_from(raw).map_err(|_| DecodeError::OutOfRange {
-            message: self.name,
-            signal: signal.name,
-            raw,
-        })
-    }
-
-    fn flag(&self, signal: &SignalSpec) -> Result<bool, DecodeError> {
-        Ok(self.raw(signal)? != 0)
     }
 
     fn choice<E>(
@@ -83,58 +168,52 @@ impl Reader {
         })
     }
 
+    fn out_of_range(&self, signal: &SignalSpec, raw: i64) -> DecodeError {
+        DecodeError::OutOfRange {
+            message: self.name,
+            signal: signal.name,
+            raw,
+        }
+    }
+
     fn counter(&self) -> u8 {
         e2e::counter(&self.data)
     }
 }
 
-/// Encoding context.
-struct Writer {
-    spec: &'static MessageSpec,
-    data: [u8; 8],
-}
-
-impl Writer {
-    fn new(spec: &'static MessageSpec) -> Self {
-        Self { spec, data: [0; 8] }
-    }
-
-    fn f32(mut self, signal: &SignalSpec, value: f32) -> Self {
-        signal.insert_physical(&mut self.data, f64::from(value));
-        self
-    }
-
-    fn int(mut self, signal: &SignalSpec, value: impl Into<i64>) -> Self {
-        let raw = value.into().clamp(signal.raw_min(), signal.raw_max());
-        signal.insert_raw(&mut self.data, raw);
-        self
-    }
-
-    fn flag(self, signal: &SignalSpec, value: bool) -> Self {
-        self.int(signal, i64::from(value))
-    }
-
-    /// Finishes an E2E-protected frame: counter, then checksum.
-    fn protected(mut self, counter: u8) -> Frame {
-        e2e::set_counter(&mut self.data, counter);
-        let len = usize::from(self.spec.len);
-        if let Some(frame) = self.data.get_mut(..len) {
-            e2e::fill_checksum(self.spec.id, frame);
+/// The frame of `spec` with payload `data`; a protected message's checksum is filled in here,
+/// over the finished payload (counter included).
+fn finish(spec: &MessageSpec, mut data: [u8; 8]) -> Frame {
+    if spec.e2e {
+        if let Some(payload) = data.get_mut(..usize::from(spec.len)) {
+            e2e::fill_checksum(spec.id, payload);
         }
-        self.plain()
     }
-
-    fn plain(self) -> Frame {
-        Frame {
-            id: self.spec.id,
-            len: self.spec.len,
-            data: self.data,
-        }
+    Frame {
+        id: spec.id,
+        len: spec.len,
+        data,
     }
 }
 
-macro_rules! impl_bus_message {
-    ($ty:ident, $spec:ident) => {
+/// The typed codec of one message: `SPEC`, `ID`, `encode`, `decode` and the [`BusMessage`]
+/// impl, from the list of the struct's fields and their signals (constants of the module
+/// `$signals`), each packed through [`Field`].
+///
+/// `protected` messages (DBC `E2EProtected`, checked at compile time) also have a `counter`
+/// field: `encode` writes it after the fields and then the CRC; `decode` checks the CRC first.
+macro_rules! codec {
+    (protected $ty:ident: $spec:ident, $signals:ident { $($field:ident: $signal:ident),+ $(,)? }) => {
+        const _: () = assert!($spec.e2e, concat!(stringify!($spec), " is not E2E-protected"));
+        codec!(@impl $ty, $spec, $signals, [counter] { $($field: $signal),+ });
+    };
+    (plain $ty:ident: $spec:ident, $signals:ident { $($field:ident: $signal:ident),+ $(,)? }) => {
+        const _: () = assert!(!$spec.e2e, concat!(stringify!($spec), " is E2E-protected"));
+        codec!(@impl $ty, $spec, $signals, [] { $($field: $signal),+ });
+    };
+    (@impl $ty:ident, $spec:ident, $signals:ident, [$($counter:ident)?] {
+        $($field:ident: $signal:ident),+
+    }) => {
         impl $ty {
             /// This message's DBC description.
             pub const SPEC: &'static MessageSpec = &$spec;
@@ -142,22 +221,31 @@ macro_rules! impl_bus_message {
 
             /// Encodes to a frame (values rounded and saturated to the DBC ranges).
             pub fn encode(&self) -> Frame {
-                self.encode_impl()
+                use $signals::*;
+                let mut data = [0u8; 8];
+                $(Field::write(&self.$field, &$signal, &mut data);)+
+                $(e2e::set_counter(&mut data, self.$counter);)?
+                finish(&$spec, data)
             }
 
             /// Decodes a payload, checking length, checksum (if protected) and ranges.
             pub fn decode(data: &[u8]) -> Result<Self, DecodeError> {
-                Self::decode_impl(data)
+                use $signals::*;
+                let frame = Reader::new(&$spec, data)?;
+                Ok(Self {
+                    $($counter: frame.counter(),)?
+                    $($field: Field::read(&$signal, &frame)?,)+
+                })
             }
         }
 
         impl BusMessage for $ty {
             const SPEC: &'static MessageSpec = &$spec;
             fn encode(&self) -> Frame {
-                self.encode_impl()
+                $ty::encode(self)
             }
             fn decode(data: &[u8]) -> Result<Self, DecodeError> {
-                Self::decode_impl(data)
+                $ty::decode(data)
             }
         }
     };
@@ -193,26 +281,12 @@ pub struct TvaCommand {
     pub position_pct: f32,
 }
 
-impl TvaCommand {
-    fn encode_impl(&self) -> Frame {
-        use tva_command::*;
-        Writer::new(&TVA_COMMAND)
-            .int(&REQUEST, self.request.raw())
-            .f32(&POSITION, self.position_pct)
-            .protected(self.counter)
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use tva_command::*;
-        let r = Reader::new(&TVA_COMMAND, data)?;
-        Ok(Self {
-            counter: r.counter(),
-            request: r.choice(&REQUEST, TvaRequest::from_raw)?,
-            position_pct: r.f32(&POSITION)?,
-        })
+codec! {
+    protected TvaCommand: TVA_COMMAND, tva_command {
+        request: REQUEST,
+        position_pct: POSITION,
     }
 }
-impl_bus_message!(TvaCommand, TVA_COMMAND);
 
 // ---------------------------------------------------------------- TPS_Position 0x102
 
@@ -263,32 +337,15 @@ pub struct TpsPosition {
     pub channel_b_pct: f32,
 }
 
-impl TpsPosition {
-    fn encode_impl(&self) -> Frame {
-        use tps_position::*;
-        Writer::new(&TPS_POSITION)
-            .int(&STATUS, self.status.raw())
-            .flag(&CALIBRATION_REQUIRED, self.calibration_required)
-            .f32(&GRIP_POSITION, self.grip_position_pct)
-            .f32(&CHANNEL_A, self.channel_a_pct)
-            .f32(&CHANNEL_B, self.channel_b_pct)
-            .protected(self.counter)
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use tps_position::*;
-        let r = Reader::new(&TPS_POSITION, data)?;
-        Ok(Self {
-            counter: r.counter(),
-            status: r.choice(&STATUS, TpsStatus::from_raw)?,
-            calibration_required: r.flag(&CALIBRATION_REQUIRED)?,
-            grip_position_pct: r.f32(&GRIP_POSITION)?,
-            channel_a_pct: r.f32(&CHANNEL_A)?,
-            channel_b_pct: r.f32(&CHANNEL_B)?,
-        })
+codec! {
+    protected TpsPosition: TPS_POSITION, tps_position {
+        status: STATUS,
+        calibration_required: CALIBRATION_REQUIRED,
+        grip_position_pct: GRIP_POSITION,
+        channel_a_pct: CHANNEL_A,
+        channel_b_pct: CHANNEL_B,
     }
 }
-impl_bus_message!(TpsPosition, TPS_POSITION);
 
 // ---------------------------------------------------------------- TVA_Position 0x103
 
@@ -334,30 +391,14 @@ pub struct TvaPosition {
     pub error: TvaError,
 }
 
-impl TvaPosition {
-    fn encode_impl(&self) -> Frame {
-        use tva_position::*;
-        Writer::new(&TVA_POSITION)
-            .int(&STATUS, self.status.raw())
-            .flag(&CALIBRATION_REQUIRED, self.calibration_required)
-            .f32(&POSITION, self.position_pct)
-            .int(&ERROR_CODE, self.error.raw())
-            .protected(self.counter)
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use tva_position::*;
-        let r = Reader::new(&TVA_POSITION, data)?;
-        Ok(Self {
-            counter: r.counter(),
-            status: r.choice(&STATUS, TvaStatus::from_raw)?,
-            calibration_required: r.flag(&CALIBRATION_REQUIRED)?,
-            position_pct: r.f32(&POSITION)?,
-            error: r.choice(&ERROR_CODE, TvaError::from_raw)?,
-        })
+codec! {
+    protected TvaPosition: TVA_POSITION, tva_position {
+        status: STATUS,
+        calibration_required: CALIBRATION_REQUIRED,
+        position_pct: POSITION,
+        error: ERROR_CODE,
     }
 }
-impl_bus_message!(TvaPosition, TVA_POSITION);
 
 // ---------------------------------------------------------------- MECU_State 0x110
 
@@ -418,43 +459,18 @@ pub struct MecuState {
     pub tss_frequency_hz: f32,
 }
 
-impl MecuState {
-    fn encode_impl(&self) -> Frame {
-        use mecu_state::*;
-        Writer::new(&MECU_STATE)
-            .int(&DRIVING_MODE, self.driving_mode.raw())
-            .int(&TSS_SOURCE, self.tss_source.raw())
-            .int(&IGNITION_RELAY, self.ignition_relay.raw())
-            .int(&FAIL_SAFE_CLASS, self.fail_safe_class.raw())
-            .int(&CRUISE_STATE, self.cruise_state.raw())
-            .int(&ACTIVE_ERRORS, self.active_errors.bits())
-            .f32(&CRUISE_SET_SPEED, self.cruise_set_speed_kmh)
-            .f32(&TSS_FREQUENCY, self.tss_frequency_hz)
-            .protected(self.counter)
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use mecu_state::*;
-        let r = Reader::new(&MECU_STATE, data)?;
-        let error_bits: u8 = r.int(&ACTIVE_ERRORS)?;
-        Ok(Self {
-            counter: r.counter(),
-            driving_mode: r.choice(&DRIVING_MODE, DrivingMode::from_raw)?,
-            tss_source: r.choice(&TSS_SOURCE, TssSource::from_raw)?,
-            ignition_relay: r.choice(&IGNITION_RELAY, IgnitionRelay::from_raw)?,
-            fail_safe_class: r.choice(&FAIL_SAFE_CLASS, FailSafeClass::from_raw)?,
-            cruise_state: r.choice(&CRUISE_STATE, CruiseState::from_raw)?,
-            active_errors: ActiveErrors::from_bits(error_bits).ok_or(DecodeError::OutOfRange {
-                message: MECU_STATE.name,
-                signal: ACTIVE_ERRORS.name,
-                raw: i64::from(error_bits),
-            })?,
-            cruise_set_speed_kmh: r.f32(&CRUISE_SET_SPEED)?,
-            tss_frequency_hz: r.f32(&TSS_FREQUENCY)?,
-        })
+codec! {
+    protected MecuState: MECU_STATE, mecu_state {
+        driving_mode: DRIVING_MODE,
+        tss_source: TSS_SOURCE,
+        ignition_relay: IGNITION_RELAY,
+        fail_safe_class: FAIL_SAFE_CLASS,
+        cruise_state: CRUISE_STATE,
+        active_errors: ACTIVE_ERRORS,
+        cruise_set_speed_kmh: CRUISE_SET_SPEED,
+        tss_frequency_hz: TSS_FREQUENCY,
     }
 }
-impl_bus_message!(MecuState, MECU_STATE);
 
 // ---------------------------------------------------------------- MECU_Velocity 0x111
 
@@ -505,32 +521,15 @@ pub struct MecuVelocity {
     pub rear_velocity_kmh: f32,
 }
 
-impl MecuVelocity {
-    fn encode_impl(&self) -> Frame {
-        use mecu_velocity::*;
-        Writer::new(&MECU_VELOCITY)
-            .flag(&FRONT_VALID, self.front_valid)
-            .flag(&REAR_VALID, self.rear_valid)
-            .f32(&SET_VELOCITY, self.set_velocity_kmh)
-            .f32(&FRONT_VELOCITY, self.front_velocity_kmh)
-            .f32(&REAR_VELOCITY, self.rear_velocity_kmh)
-            .protected(self.counter)
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use mecu_velocity::*;
-        let r = Reader::new(&MECU_VELOCITY, data)?;
-        Ok(Self {
-            counter: r.counter(),
-            front_valid: r.flag(&FRONT_VALID)?,
-            rear_valid: r.flag(&REAR_VALID)?,
-            set_velocity_kmh: r.f32(&SET_VELOCITY)?,
-            front_velocity_kmh: r.f32(&FRONT_VELOCITY)?,
-            rear_velocity_kmh: r.f32(&REAR_VELOCITY)?,
-        })
+codec! {
+    protected MecuVelocity: MECU_VELOCITY, mecu_velocity {
+        front_valid: FRONT_VALID,
+        rear_valid: REAR_VALID,
+        set_velocity_kmh: SET_VELOCITY,
+        front_velocity_kmh: FRONT_VELOCITY,
+        rear_velocity_kmh: REAR_VELOCITY,
     }
 }
-impl_bus_message!(MecuVelocity, MECU_VELOCITY);
 
 // ---------------------------------------------------------------- HMI_Command 0x120
 
@@ -576,30 +575,14 @@ pub struct HmiCommand {
     pub brake_active: bool,
 }
 
-impl HmiCommand {
-    fn encode_impl(&self) -> Frame {
-        use hmi_command::*;
-        Writer::new(&HMI_COMMAND)
-            .int(&DRIVING_MODE_REQUEST, self.driving_mode_request.raw())
-            .int(&CRUISE_REQUEST, self.cruise_request.raw())
-            .int(&RECORDING_REQUEST, self.recording_request.raw())
-            .flag(&BRAKE_ACTIVE, self.brake_active)
-            .protected(self.counter)
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use hmi_command::*;
-        let r = Reader::new(&HMI_COMMAND, data)?;
-        Ok(Self {
-            counter: r.counter(),
-            driving_mode_request: r.choice(&DRIVING_MODE_REQUEST, DrivingModeRequest::from_raw)?,
-            cruise_request: r.choice(&CRUISE_REQUEST, CruiseRequest::from_raw)?,
-            recording_request: r.choice(&RECORDING_REQUEST, RecordingRequest::from_raw)?,
-            brake_active: r.flag(&BRAKE_ACTIVE)?,
-        })
+codec! {
+    protected HmiCommand: HMI_COMMAND, hmi_command {
+        driving_mode_request: DRIVING_MODE_REQUEST,
+        cruise_request: CRUISE_REQUEST,
+        recording_request: RECORDING_REQUEST,
+        brake_active: BRAKE_ACTIVE,
     }
 }
-impl_bus_message!(HmiCommand, HMI_COMMAND);
 
 // ---------------------------------------------------------------- heartbeats 0x181..0x185
 
@@ -647,30 +630,14 @@ macro_rules! heartbeat {
             pub software_minor: u8,
         }
 
-        impl $ty {
-            fn encode_impl(&self) -> Frame {
-                use heartbeat::*;
-                Writer::new(&$spec)
-                    .int(&NODE_STATE, self.node_state.raw())
-                    .int(&UPTIME, self.uptime_s)
-                    .int(&SOFTWARE_MAJOR, self.software_major)
-                    .int(&SOFTWARE_MINOR, self.software_minor)
-                    .protected(self.counter)
-            }
-
-            fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-                use heartbeat::*;
-                let r = Reader::new(&$spec, data)?;
-                Ok(Self {
-                    counter: r.counter(),
-                    node_state: r.choice(&NODE_STATE, NodeState::from_raw)?,
-                    uptime_s: r.int(&UPTIME)?,
-                    software_major: r.int(&SOFTWARE_MAJOR)?,
-                    software_minor: r.int(&SOFTWARE_MINOR)?,
-                })
+        codec! {
+            protected $ty: $spec, heartbeat {
+                node_state: NODE_STATE,
+                uptime_s: UPTIME,
+                software_major: SOFTWARE_MAJOR,
+                software_minor: SOFTWARE_MINOR,
             }
         }
-        impl_bus_message!($ty, $spec);
     };
 }
 
@@ -760,31 +727,15 @@ pub struct MbStatus {
     pub free_space_mib: u32,
 }
 
-impl MbStatus {
-    fn encode_impl(&self) -> Frame {
-        use mb_status::*;
-        Writer::new(&MB_STATUS)
-            .int(&RECORDING_STATE, self.recording_state.raw())
-            .int(&CARD_STATE, self.card_state.raw())
-            .int(&SESSION, self.session)
-            .int(&SPLIT, self.split)
-            .int(&FREE_SPACE, self.free_space_mib)
-            .plain()
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use mb_status::*;
-        let r = Reader::new(&MB_STATUS, data)?;
-        Ok(Self {
-            recording_state: r.choice(&RECORDING_STATE, RecordingState::from_raw)?,
-            card_state: r.choice(&CARD_STATE, CardState::from_raw)?,
-            session: r.int(&SESSION)?,
-            split: r.int(&SPLIT)?,
-            free_space_mib: r.int(&FREE_SPACE)?,
-        })
+codec! {
+    plain MbStatus: MB_STATUS, mb_status {
+        recording_state: RECORDING_STATE,
+        card_state: CARD_STATE,
+        session: SESSION,
+        split: SPLIT,
+        free_space_mib: FREE_SPACE,
     }
 }
-impl_bus_message!(MbStatus, MB_STATUS);
 
 // ---------------------------------------------------------------- MB_Stats 0x301
 
@@ -825,27 +776,13 @@ pub struct MbStats {
     pub queue_fill_pct: u8,
 }
 
-impl MbStats {
-    fn encode_impl(&self) -> Frame {
-        use mb_stats::*;
-        Writer::new(&MB_STATS)
-            .int(&DROPPED_RECORDS, self.dropped_records)
-            .int(&LONGEST_WRITE_STALL, self.longest_write_stall_ms)
-            .int(&QUEUE_FILL, self.queue_fill_pct)
-            .plain()
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use mb_stats::*;
-        let r = Reader::new(&MB_STATS, data)?;
-        Ok(Self {
-            dropped_records: r.int(&DROPPED_RECORDS)?,
-            longest_write_stall_ms: r.int(&LONGEST_WRITE_STALL)?,
-            queue_fill_pct: r.int(&QUEUE_FILL)?,
-        })
+codec! {
+    plain MbStats: MB_STATS, mb_stats {
+        dropped_records: DROPPED_RECORDS,
+        longest_write_stall_ms: LONGEST_WRITE_STALL,
+        queue_fill_pct: QUEUE_FILL,
     }
 }
-impl_bus_message!(MbStats, MB_STATS);
 
 // ---------------------------------------------------------------- MB_Engine 0x302
 
@@ -891,29 +828,14 @@ pub struct MbEngine {
     pub ignition_advance_deg: f32,
 }
 
-impl MbEngine {
-    fn encode_impl(&self) -> Frame {
-        use mb_engine::*;
-        Writer::new(&MB_ENGINE)
-            .int(&ENGINE_SPEED, self.engine_speed_rpm)
-            .f32(&INJECTION_TIME, self.injection_time_ms)
-            .f32(&FUEL_RATE, self.fuel_rate_l_per_h)
-            .f32(&IGNITION_ADVANCE, self.ignition_advance_deg)
-            .plain()
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use mb_engine::*;
-        let r = Reader::new(&MB_ENGINE, data)?;
-        Ok(Self {
-            engine_speed_rpm: r.int(&ENGINE_SPEED)?,
-            injection_time_ms: r.f32(&INJECTION_TIME)?,
-            fuel_rate_l_per_h: r.f32(&FUEL_RATE)?,
-            ignition_advance_deg: r.f32(&IGNITION_ADVANCE)?,
-        })
+codec! {
+    plain MbEngine: MB_ENGINE, mb_engine {
+        engine_speed_rpm: ENGINE_SPEED,
+        injection_time_ms: INJECTION_TIME,
+        fuel_rate_l_per_h: FUEL_RATE,
+        ignition_advance_deg: IGNITION_ADVANCE,
     }
 }
-impl_bus_message!(MbEngine, MB_ENGINE);
 
 // ---------------------------------------------------------------- HMI_RtcSet 0x310
 
@@ -946,22 +868,9 @@ pub struct HmiRtcSet {
     pub milliseconds: u16,
 }
 
-impl HmiRtcSet {
-    fn encode_impl(&self) -> Frame {
-        use hmi_rtc_set::*;
-        Writer::new(&HMI_RTC_SET)
-            .int(&UNIX_TIME, self.unix_time_s)
-            .int(&MILLISECONDS, self.milliseconds)
-            .plain()
-    }
-
-    fn decode_impl(data: &[u8]) -> Result<Self, DecodeError> {
-        use hmi_rtc_set::*;
-        let r = Reader::new(&HMI_RTC_SET, data)?;
-        Ok(Self {
-            unix_time_s: r.int(&UNIX_TIME)?,
-            milliseconds: r.int(&MILLISECONDS)?,
-        })
+codec! {
+    plain HmiRtcSet: HMI_RTC_SET, hmi_rtc_set {
+        unix_time_s: UNIX_TIME,
+        milliseconds: MILLISECONDS,
     }
 }
-impl_bus_message!(HmiRtcSet, HMI_RTC_SET);

@@ -314,3 +314,192 @@ fn enum_tables_match_the_metadata() {
         assert_eq!(TvaError::CHOICES[usize::from(v.raw())].1, v.name());
     }
 }
+
+/// Field values of any kind, in range or not: NaN, infinities, huge and negative floats,
+/// integers above the signal's width, counters above 15.
+#[derive(Debug, Clone)]
+struct Wild {
+    f: [f32; 4],
+    u8s: [u8; 3],
+    u16s: [u16; 2],
+    u32s: [u32; 2],
+    bools: [bool; 2],
+    pick: u64,
+}
+
+fn wild() -> impl Strategy<Value = Wild> {
+    let float = prop_oneof![
+        any::<f32>(),
+        -200.0f32..7000.0,
+        Just(f32::NAN),
+        Just(f32::INFINITY),
+        Just(f32::NEG_INFINITY),
+    ];
+    (
+        proptest::array::uniform4(float),
+        any::<[u8; 3]>(),
+        any::<[u16; 2]>(),
+        any::<[u32; 2]>(),
+        any::<[bool; 2]>(),
+        any::<u64>(),
+    )
+        .prop_map(|(f, u8s, u16s, u32s, bools, pick)| Wild {
+            f,
+            u8s,
+            u16s,
+            u32s,
+            bools,
+            pick,
+        })
+}
+
+/// One value of a value table, chosen by `pick` (shifted per field so fields differ).
+fn pick<T: Copy>(all: &[T], pick: u64, field: u32) -> T {
+    all[(pick.rotate_right(5 * field) % all.len() as u64) as usize]
+}
+
+/// Every message, its fields filled from `w` (out-of-range values included).
+fn wild_messages(w: &Wild) -> Vec<Message> {
+    let [f0, f1, f2, f3] = w.f;
+    let [b0, b1] = w.bools;
+    let p = w.pick;
+    let counter = w.u8s[0];
+    macro_rules! heartbeat {
+        ($t:ident, $field:literal) => {
+            $t {
+                counter,
+                node_state: pick(NodeState::ALL, p, $field),
+                uptime_s: w.u16s[0],
+                software_major: w.u8s[1],
+                software_minor: w.u8s[2],
+            }
+            .into()
+        };
+    }
+    vec![
+        TvaCommand {
+            counter,
+            request: pick(TvaRequest::ALL, p, 0),
+            position_pct: f0,
+        }
+        .into(),
+        TpsPosition {
+            counter,
+            status: pick(TpsStatus::ALL, p, 1),
+            calibration_required: b0,
+            grip_position_pct: f0,
+            channel_a_pct: f1,
+            channel_b_pct: f2,
+        }
+        .into(),
+        TvaPosition {
+            counter,
+            status: pick(TvaStatus::ALL, p, 2),
+            calibration_required: b1,
+            position_pct: f3,
+            error: pick(TvaError::ALL, p, 3),
+        }
+        .into(),
+        MecuState {
+            counter,
+            driving_mode: pick(DrivingMode::ALL, p, 4),
+            tss_source: pick(TssSource::ALL, p, 5),
+            ignition_relay: pick(IgnitionRelay::ALL, p, 6),
+            fail_safe_class: pick(FailSafeClass::ALL, p, 7),
+            cruise_state: pick(CruiseState::ALL, p, 8),
+            active_errors: ActiveErrors::from_bits(w.u8s[1] & ActiveErrors::MASK).unwrap(),
+            cruise_set_speed_kmh: f1,
+            tss_frequency_hz: f2,
+        }
+        .into(),
+        MecuVelocity {
+            counter,
+            front_valid: b0,
+            rear_valid: b1,
+            set_velocity_kmh: f3,
+            front_velocity_kmh: f0,
+            rear_velocity_kmh: f1,
+        }
+        .into(),
+        HmiCommand {
+            counter,
+            driving_mode_request: pick(DrivingModeRequest::ALL, p, 9),
+            cruise_request: pick(CruiseRequest::ALL, p, 10),
+            recording_request: pick(RecordingRequest::ALL, p, 11),
+            brake_active: b1,
+        }
+        .into(),
+        heartbeat!(TpsHeartbeat, 12),
+        heartbeat!(TvaHeartbeat, 13),
+        heartbeat!(MecuHeartbeat, 14),
+        heartbeat!(HmiHeartbeat, 15),
+        heartbeat!(MbHeartbeat, 16),
+        MbStatus {
+            recording_state: pick(RecordingState::ALL, p, 17),
+            card_state: pick(CardState::ALL, p, 18),
+            session: w.u16s[0],
+            split: w.u16s[1],
+            free_space_mib: w.u32s[0],
+        }
+        .into(),
+        MbStats {
+            dropped_records: w.u32s[1],
+            longest_write_stall_ms: w.u16s[1],
+            queue_fill_pct: w.u8s[2],
+        }
+        .into(),
+        MbEngine {
+            engine_speed_rpm: w.u16s[0],
+            injection_time_ms: f2,
+            fuel_rate_l_per_h: f3,
+            ignition_advance_deg: f0,
+        }
+        .into(),
+        HmiRtcSet {
+            unix_time_s: w.u32s[0],
+            milliseconds: w.u16s[1],
+        }
+        .into(),
+    ]
+}
+
+/// What `encode` must put on the bus for a field value: the nearest step, saturated to the
+/// DBC range, NaN as the minimum; the alive counter wraps into its 4 bits.
+fn saturated(s: &SignalSpec, value: f64) -> f64 {
+    if s.name == "Counter" {
+        value % 16.0
+    } else if value.is_nan() {
+        s.min
+    } else {
+        value.clamp(s.min, s.max)
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    /// Any field values (out of range, NaN, infinite) encode to a frame that decodes, with
+    /// each signal saturated to its range, and that re-encodes bit for bit.
+    #[test]
+    fn encode_saturates_every_field(w in wild()) {
+        let messages = wild_messages(&w);
+        prop_assert_eq!(messages.len(), meta::MESSAGES.len());
+        for m in messages {
+            let spec = m.spec();
+            let frame = m.encode();
+            let back = decode_frame(frame.id, frame.payload())
+                .map_err(|e| TestCaseError::fail(format!("{}: own encoding rejected: {e}", spec.name)))?;
+            let generic: BTreeMap<&str, f64> = signals(frame.id, frame.payload()).unwrap().collect();
+            for (name, value) in expected_signals(&m) {
+                let s = spec.signal(name).unwrap();
+                let want = saturated(s, value);
+                let got = generic[name];
+                prop_assert!(
+                    (want - got).abs() <= tolerance(s, want),
+                    "{}.{}: field {}, encoded {}, expected {}", spec.name, name, value, got, want
+                );
+            }
+            prop_assert_eq!(back.encode(), frame);
+        }
+    }
+}
