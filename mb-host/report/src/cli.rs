@@ -89,9 +89,14 @@ pub struct LifecycleArgs {
     /// E-scooter consumption, kWh/100 km.
     #[arg(long, default_value_t = 4.11)]
     pub e_kwh_per_100km: f64,
-    /// Average petrol scooter, l/100 km.
+    /// Average petrol scooter, l/100 km (shown; its footprint uses --petrol-g-per-100km).
     #[arg(long, default_value_t = 2.22)]
     pub petrol_l_per_100km: f64,
+    /// Average petrol scooter's emission as stated, g CO2/100 km, used for its row. The paper
+    /// states 5143, which is not 2.22 l/100 km x 2280 g/l (5061.6); its 1028.6 kg follows from
+    /// 5143.
+    #[arg(long, default_value_t = 5143.0)]
+    pub petrol_g_per_100km: f64,
     /// Service life, km.
     #[arg(long, default_value_t = 20000.0)]
     pub life_km: f64,
@@ -275,6 +280,7 @@ fn lifecycle_inner(args: &LifecycleArgs) -> Result<()> {
         battery_kwh: args.battery_kwh,
         e_kwh_per_100km: args.e_kwh_per_100km,
         petrol_l_per_100km: args.petrol_l_per_100km,
+        average_petrol_g_per_100km: args.petrol_g_per_100km,
         life_km: args.life_km,
     };
     for (name, v) in [
@@ -284,6 +290,7 @@ fn lifecycle_inner(args: &LifecycleArgs) -> Result<()> {
         ("--battery-kwh", inputs.battery_kwh),
         ("--e-kwh-per-100km", inputs.e_kwh_per_100km),
         ("--petrol-l-per-100km", inputs.petrol_l_per_100km),
+        ("--petrol-g-per-100km", inputs.average_petrol_g_per_100km),
         ("--life-km", inputs.life_km),
     ] {
         if !(v.is_finite() && v >= 0.0) {

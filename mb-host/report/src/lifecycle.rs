@@ -12,6 +12,13 @@
 //! d*        = battery_kwh * co2_per_kwh_battery / (c_petrol * co2_per_l - c_e * grid)
 //! ```
 //!
+//! The average petrol scooter's row uses the emission the paper *states* for it,
+//! [`LifecycleInputs::average_petrol_g_per_100km`] (5143 g/100 km), not `2.22 l/100 km x
+//! 2280 g/l`: the paper's two figures disagree (2.22 x 2280 = 5061.6 g/100 km, 1012.3 kg over
+//! 20000 km), and its 1028.6 kg only follows from the stated 5143 g/100 km x 200. The table
+//! carries a note whenever the stated emission and `l/100 km x g/l` differ by more than
+//! [`STATED_EMISSION_NOTE_PERCENT`]. Measured vehicles are always `l/100 km x g/l`.
+//!
 //! What reproduces the paper and what does not is established by the tests below and written
 //! down in the crate README (section "Lifecycle").
 
@@ -30,8 +37,12 @@ pub struct LifecycleInputs {
     pub battery_kwh: f64,
     /// E-scooter consumption, kWh/100 km (paper 4.11).
     pub e_kwh_per_100km: f64,
-    /// Average petrol scooter consumption, l/100 km (paper 2.22).
+    /// Average petrol scooter consumption, l/100 km (paper 2.22); shown in its row's label and
+    /// compared with the stated emission, not used for its footprint.
     pub petrol_l_per_100km: f64,
+    /// Average petrol scooter emission as stated, g CO2/100 km (paper 5143, which is not
+    /// 2.22 l/100 km x 2280 g/l = 5061.6): the footprint and break-even of its row.
+    pub average_petrol_g_per_100km: f64,
     /// Service life, km (paper 20000).
     pub life_km: f64,
 }
@@ -46,6 +57,7 @@ impl LifecycleInputs {
             battery_kwh: 4.88,
             e_kwh_per_100km: 4.11,
             petrol_l_per_100km: 2.22,
+            average_petrol_g_per_100km: 5143.0,
             life_km: 20000.0,
         }
     }
@@ -67,7 +79,19 @@ impl LifecycleInputs {
 
     /// Life footprint of a petrol scooter using `l_per_100km`, kg.
     pub fn petrol_footprint_kg(&self, l_per_100km: f64) -> f64 {
-        self.petrol_g_per_100km(l_per_100km) * self.life_km / 100.0 / 1000.0
+        self.footprint_kg_at(self.petrol_g_per_100km(l_per_100km))
+    }
+
+    /// Life footprint of a vehicle without production offset emitting `g_per_100km`, kg.
+    pub fn footprint_kg_at(&self, g_per_100km: f64) -> f64 {
+        g_per_100km * self.life_km / 100.0 / 1000.0
+    }
+
+    /// `average_petrol_g_per_100km` against `petrol_l_per_100km x co2_g_per_litre`, % of the
+    /// latter (paper: 5143 vs 5061.6 = +1.6 %); None when the litres give 0 g.
+    pub fn stated_emission_discrepancy_percent(&self) -> Option<f64> {
+        let from_litres = self.petrol_g_per_100km(self.petrol_l_per_100km);
+        (from_litres > 0.0).then(|| (self.average_petrol_g_per_100km / from_litres - 1.0) * 100.0)
     }
 
     /// Life footprint of the e-scooter, kg.
@@ -79,11 +103,18 @@ impl LifecycleInputs {
     /// `l_per_100km`, km; None when the petrol scooter's running emissions are not higher
     /// (the e-scooter never catches up).
     pub fn break_even_km(&self, l_per_100km: f64) -> Option<f64> {
-        let per_km_difference_g =
-            (self.petrol_g_per_100km(l_per_100km) - self.e_g_per_100km()) / 100.0;
+        self.break_even_km_at(self.petrol_g_per_100km(l_per_100km))
+    }
+
+    /// As [`LifecycleInputs::break_even_km`] for a petrol vehicle emitting `g_per_100km`.
+    pub fn break_even_km_at(&self, g_per_100km: f64) -> Option<f64> {
+        let per_km_difference_g = (g_per_100km - self.e_g_per_100km()) / 100.0;
         (per_km_difference_g > 0.0).then(|| self.battery_offset_kg() * 1000.0 / per_km_difference_g)
     }
 }
+
+/// Above this |stated - l/100 km x g/l| (% of the latter) the table notes the discrepancy.
+pub const STATED_EMISSION_NOTE_PERCENT: f64 = 0.5;
 
 /// One vehicle's line of the lifecycle table.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -110,6 +141,8 @@ pub struct LifecycleTable {
     pub inputs: LifecycleInputs,
     /// E-scooter first, then the average petrol scooter, then the measured ones.
     pub vehicles: Vec<VehicleFootprint>,
+    /// Remarks on the inputs (the stated average emission against its l/100 km).
+    pub notes: Vec<String>,
 }
 
 /// Builds the table for the average petrol scooter and each `(label, l/100 km)` measured.
@@ -124,28 +157,58 @@ pub fn lifecycle_table(inputs: &LifecycleInputs, measured: &[(String, f64)]) -> 
         versus_e_scooter_percent: 0.0,
         break_even_km: None,
     }];
-    let petrol = std::iter::once((
-        format!(
-            "average petrol scooter ({} l/100 km)",
-            inputs.petrol_l_per_100km
+    let average_g = inputs.average_petrol_g_per_100km;
+    let average_kg = inputs.footprint_kg_at(average_g);
+    vehicles.push(VehicleFootprint {
+        vehicle: format!(
+            "average petrol scooter ({} l/100 km, stated {} g/100 km)",
+            inputs.petrol_l_per_100km, average_g
         ),
-        inputs.petrol_l_per_100km,
-    ))
-    .chain(measured.iter().cloned());
-    for (label, l_per_100km) in petrol {
-        let kg = inputs.petrol_footprint_kg(l_per_100km);
+        g_per_100km: average_g,
+        production_kg: 0.0,
+        life_footprint_kg: average_kg,
+        versus_e_scooter_percent: versus(average_kg),
+        break_even_km: inputs.break_even_km_at(average_g),
+    });
+    for (label, l_per_100km) in measured {
+        let kg = inputs.petrol_footprint_kg(*l_per_100km);
         vehicles.push(VehicleFootprint {
-            vehicle: label,
-            g_per_100km: inputs.petrol_g_per_100km(l_per_100km),
+            vehicle: label.clone(),
+            g_per_100km: inputs.petrol_g_per_100km(*l_per_100km),
             production_kg: 0.0,
             life_footprint_kg: kg,
             versus_e_scooter_percent: versus(kg),
-            break_even_km: inputs.break_even_km(l_per_100km),
+            break_even_km: inputs.break_even_km(*l_per_100km),
         });
+    }
+    let mut notes = Vec::new();
+    if let Some(d) = inputs
+        .stated_emission_discrepancy_percent()
+        .filter(|d| d.abs() > STATED_EMISSION_NOTE_PERCENT)
+    {
+        let from_litres = inputs.petrol_g_per_100km(inputs.petrol_l_per_100km);
+        let paper = LifecycleInputs::paper();
+        let papers_figures = inputs.petrol_l_per_100km == paper.petrol_l_per_100km
+            && average_g == paper.average_petrol_g_per_100km;
+        notes.push(format!(
+            "the average petrol scooter's row uses its stated {average_g} g/100 km \
+             (--petrol-g-per-100km), {d:+.1} % off {} l/100 km x {} g/l = {from_litres:.1} \
+             g/100 km, which would give {:.1} kg over {:.0} km.{}",
+            inputs.petrol_l_per_100km,
+            inputs.co2_g_per_litre,
+            inputs.footprint_kg_at(from_litres),
+            inputs.life_km,
+            if papers_figures {
+                " The paper states both figures; its 1028.6 kg follows from the g/100 km only."
+            } else {
+                ""
+            }
+        ));
     }
     LifecycleTable {
         inputs: inputs.clone(),
         vehicles,
+        notes,
     }
 }
 
@@ -162,7 +225,7 @@ pub fn render_text(table: &LifecycleTable) -> String {
     );
     let _ = writeln!(
         s,
-        "{:<44} {:>12} {:>13} {:>14} {:>12} {:>14}",
+        "{:<60} {:>12} {:>13} {:>14} {:>12} {:>14}",
         "vehicle", "g CO2/100km", "production kg", "life total kg", "vs e-scooter", "break-even km"
     );
     for v in &table.vehicles {
@@ -171,7 +234,7 @@ pub fn render_text(table: &LifecycleTable) -> String {
             .map_or("-".to_string(), |km| format!("{km:.0}"));
         let _ = writeln!(
             s,
-            "{:<44} {:>12.1} {:>13.1} {:>14.1} {:>11.1}% {:>14}",
+            "{:<60} {:>12.1} {:>13.1} {:>14.1} {:>11.1}% {:>14}",
             v.vehicle,
             v.g_per_100km,
             v.production_kg,
@@ -179,6 +242,9 @@ pub fn render_text(table: &LifecycleTable) -> String {
             v.versus_e_scooter_percent,
             be
         );
+    }
+    for n in &table.notes {
+        let _ = writeln!(s, "note: {n}");
     }
     s
 }
@@ -216,7 +282,8 @@ mod tests {
     fn break_even_reproduces_26800_km_against_the_vc_scooter() {
         let p = LifecycleInputs::paper();
         // 26800 km is the break-even of the e-scooter against the VC scooter at 1.82 l/100 km
-        // (26819 km), not against the average petrol scooter (20901 km).
+        // (26819 km), not against the average petrol scooter (20900 km at 2.22 l/100 km, 20497 km
+        // at its stated 5143 g/100 km).
         let vc = p.break_even_km(1.82).unwrap();
         assert!((vc - 26800.0).abs() < 50.0, "{vc}");
         let average = p.break_even_km(2.22).unwrap();
@@ -228,12 +295,56 @@ mod tests {
         let p = LifecycleInputs::paper();
         // The paper's 1028.6 kg = 5143 g/100 km x 200; but 2.22 l/100 km x 2280 g/l is
         // 5061.6 g/100 km (1012.3 kg). 5143 g/100 km corresponds to 2.2557 l/100 km at 2280 g/l
-        // (or 2316.7 g/l at 2.22): this figure does NOT reproduce from the stated inputs.
-        let from_inputs = p.petrol_footprint_kg(2.22);
-        assert!((from_inputs - 1012.3).abs() < 0.05, "{from_inputs}");
-        assert!((from_inputs - 1028.6).abs() > 10.0);
-        let l_for_5143 = 5143.0 / p.co2_g_per_litre;
-        assert!((p.petrol_footprint_kg(l_for_5143) - 1028.6).abs() < 0.01);
+        // (or 2316.7 g/l at 2.22): this figure does NOT reproduce from the l/100 km, only from
+        // the stated g/100 km, which is why the average row uses the stated emission.
+        let from_litres = p.petrol_footprint_kg(p.petrol_l_per_100km);
+        assert!((from_litres - 1012.3).abs() < 0.05, "{from_litres}");
+        assert!((from_litres - 1028.6).abs() > 10.0);
+        let stated = p.footprint_kg_at(p.average_petrol_g_per_100km);
+        assert!((stated - 1028.6).abs() < 0.05, "{stated}");
+        let d = p.stated_emission_discrepancy_percent().unwrap();
+        assert!((d - 1.61).abs() < 0.01, "{d}");
+    }
+
+    #[test]
+    fn paper_table_reproduces_1028_6_1049_6_and_26800() {
+        // The three headline figures as the table computes them from the paper's inputs.
+        let p = LifecycleInputs::paper();
+        let t = lifecycle_table(&p, &[("VC scooter".into(), 1.82)]);
+        let [e, average, vc] = &t.vehicles[..] else {
+            panic!("{} vehicles", t.vehicles.len())
+        };
+        assert!(
+            (average.life_footprint_kg - 1028.6).abs() < 0.05,
+            "{average:?}"
+        );
+        assert!((average.g_per_100km - 5143.0).abs() < 1e-9);
+        assert!((e.life_footprint_kg - 1049.6).abs() < 0.15, "{e:?}");
+        let be = vc.break_even_km.unwrap();
+        assert!((be - 26800.0).abs() < 50.0, "{be}");
+        // The average scooter's break-even uses its stated emission too: 863.76 kg /
+        // (51.43 - 9.29) g/km = 20497 km (20900 km from 2.22 x 2280).
+        let be_average = average.break_even_km.unwrap();
+        let expected = p.battery_offset_kg() * 1000.0 / ((5143.0 - p.e_g_per_100km()) / 100.0);
+        assert!((be_average - expected).abs() < 1e-6, "{be_average}");
+        assert!((be_average - 26800.0).abs() > 5000.0);
+        // The inconsistency is stated in the output.
+        assert_eq!(t.notes.len(), 1, "{:?}", t.notes);
+        assert!(t.notes[0].contains("5061.6"), "{}", t.notes[0]);
+        assert!(render_text(&t).contains("note: "));
+    }
+
+    #[test]
+    fn stated_emission_is_configurable_and_consistent_inputs_have_no_note() {
+        let mut p = LifecycleInputs::paper();
+        p.average_petrol_g_per_100km = p.petrol_g_per_100km(p.petrol_l_per_100km);
+        let t = lifecycle_table(&p, &[]);
+        assert!(t.notes.is_empty(), "{:?}", t.notes);
+        assert!((t.vehicles[1].life_footprint_kg - 1012.3).abs() < 0.05);
+        p.average_petrol_g_per_100km = 6000.0;
+        let t = lifecycle_table(&p, &[]);
+        assert!((t.vehicles[1].life_footprint_kg - 1200.0).abs() < 1e-9);
+        assert_eq!(t.notes.len(), 1);
     }
 
     #[test]
