@@ -21,12 +21,9 @@ enum Command {
     Inspect(mb_convert::InspectArgs),
     /// CAN frames of any input as a can-utils candump log.
     Export(mb_convert::ExportArgs),
-    /// Fuel, l/100 km, CO2, time at the limit, ignition advance and eco-score per ride and in total.
-    Report(mb_report::ReportArgs),
-    /// Original vs VC rides: the paper's road-test table, saving, spread, binned comparisons.
-    Compare(mb_report::CompareArgs),
-    /// Lifecycle CO2 of petrol vs electric scooters (the paper's discussion), break-even distance.
-    Lifecycle(mb_report::LifecycleArgs),
+    // report, compare, lifecycle: mb_report::Command (the same enum examples/report.rs uses).
+    #[command(flatten)]
+    Report(mb_report::Command),
     /// Simulate a ride (the paper's scenarios, the road cycle) with the real vc-ecu code in the
     /// loop; writes measurement-box logs.
     Simulate(mb_sim::cli::SimulateArgs),
@@ -42,9 +39,7 @@ fn main() -> ExitCode {
         Command::Convert(args) => mb_convert::run_convert(args),
         Command::Inspect(args) => mb_convert::run_inspect(args),
         Command::Export(args) => mb_convert::run_export(args),
-        Command::Report(args) => mb_report::run_report(args),
-        Command::Compare(args) => mb_report::run_compare(args),
-        Command::Lifecycle(args) => mb_report::run_lifecycle(args),
+        Command::Report(command) => mb_report::run(command),
         Command::Simulate(args) => mb_sim::cli::run_simulate(args),
         Command::Capture(args) => mb_capture::run_capture(args),
         Command::Replay(args) => mb_capture::run_replay(args),

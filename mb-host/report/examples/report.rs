@@ -1,25 +1,15 @@
 //! `mb-host report|compare|lifecycle` without building the whole mb-host binary:
-//! `cargo run -p mb-report --example report -- report sample-logs/`.
+//! `cargo run -p mb-report --example report -- report sample-logs/`. The subcommands and their
+//! dispatch are `mb_report::Command` / `mb_report::run`, the same ones `mb-host` flattens in.
 
-use clap::{Parser, Subcommand};
+use clap::Parser;
 
 #[derive(Parser)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand)]
-enum Command {
-    Report(mb_report::ReportArgs),
-    Compare(mb_report::CompareArgs),
-    Lifecycle(mb_report::LifecycleArgs),
+    command: mb_report::Command,
 }
 
 fn main() -> std::process::ExitCode {
-    match Cli::parse().command {
-        Command::Report(a) => mb_report::run_report(a),
-        Command::Compare(a) => mb_report::run_compare(a),
-        Command::Lifecycle(a) => mb_report::run_lifecycle(a),
-    }
+    mb_report::run(Cli::parse().command)
 }

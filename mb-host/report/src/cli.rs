@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
-use clap::Args;
+use clap::{Args, Subcommand};
 use mb_rides::calibration::{default_toml, Calibration, Co2Preset};
 
 use crate::compare;
@@ -14,6 +14,27 @@ use crate::lifecycle::{self, LifecycleInputs};
 use crate::plots;
 use crate::report::{self, AnalysisSettings, AnalyzedRide, RideSummary};
 use crate::tables;
+
+/// The subcommands of this crate. `mb-host` (and `examples/report.rs`) flatten this enum into
+/// their own subcommands and call [`run`], so both dispatch the same way.
+#[derive(Subcommand, Debug, Clone)]
+pub enum Command {
+    /// Fuel, l/100 km, CO2, time at the limit, ignition advance and eco-score per ride and in total.
+    Report(ReportArgs),
+    /// Original vs VC rides: the paper's road-test table, saving, spread, binned comparisons.
+    Compare(CompareArgs),
+    /// Lifecycle CO2 of petrol vs electric scooters (the paper's discussion), break-even distance.
+    Lifecycle(LifecycleArgs),
+}
+
+/// Runs one of this crate's subcommands; errors are printed (`error: ...`) and give exit status 1.
+pub fn run(command: Command) -> ExitCode {
+    match command {
+        Command::Report(args) => run_report(args),
+        Command::Compare(args) => run_compare(args),
+        Command::Lifecycle(args) => run_lifecycle(args),
+    }
+}
 
 /// `mb-host report`.
 #[derive(Args, Debug, Clone)]

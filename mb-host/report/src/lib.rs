@@ -16,4 +16,6 @@ pub mod stats;
 pub mod synth;
 pub mod tables;
 
-pub use cli::{run_compare, run_lifecycle, run_report, CompareArgs, LifecycleArgs, ReportArgs};
+pub use cli::{
+    run, run_compare, run_lifecycle, run_report, Command, CompareArgs, LifecycleArgs, ReportArgs,
+};

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use anyhow::{anyhow, Result};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::analysis::Mode;
@@ -92,6 +93,24 @@ fn push_pair(out: &mut Vec<(f64, f64)>, lo: (f64, f64), hi: (f64, f64)) {
         out.push(hi);
         out.push(lo);
     }
+}
+
+/// A time-series panel: f64 x and y.
+type Panel<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws `points` as a line in `style` with a legend entry `label` (same style).
+fn line<DB: DrawingBackend>(
+    chart: &mut Panel<'_, DB>,
+    points: &[(f64, f64)],
+    style: ShapeStyle,
+    label: &str,
+) -> Result<()> {
+    chart
+        .draw_series(LineSeries::new(points.iter().copied(), style))
+        .map_err(err)?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+    Ok(())
 }
 
 fn range_of(values: impl Iterator<Item = f64>, min_span: f64) -> (f64, f64) {
@@ -235,24 +254,14 @@ pub fn ride_plot(
                 .label_style(("sans-serif", 14))
                 .draw()
                 .map_err(err)?;
-            c.draw_series(LineSeries::new(
-                [(0.0, limit_kmh), (x_max, limit_kmh)],
+            line(
+                &mut c,
+                &[(0.0, limit_kmh), (x_max, limit_kmh)],
                 RED_LIMIT.stroke_width(1),
-            ))
-            .map_err(err)?
-            .label(format!("limit {limit_kmh} km/h"))
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED_LIMIT));
-            c.draw_series(LineSeries::new(set.iter().copied(), ORANGE.stroke_width(2)))
-                .map_err(err)?
-                .label("set")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], ORANGE.stroke_width(2)));
-            c.draw_series(LineSeries::new(
-                measured.iter().copied(),
-                BLUE.stroke_width(2),
-            ))
-            .map_err(err)?
-            .label("measured (front)")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+                &format!("limit {limit_kmh} km/h"),
+            )?;
+            line(&mut c, &set, ORANGE.stroke_width(2), "set")?;
+            line(&mut c, &measured, BLUE.stroke_width(2), "measured (front)")?;
             c.configure_series_labels()
                 .position(SeriesLabelPosition::LowerRight)
                 .background_style(WHITE.mix(0.8))
@@ -275,17 +284,8 @@ pub fn ride_plot(
                 .label_style(("sans-serif", 14))
                 .draw()
                 .map_err(err)?;
-            c.draw_series(LineSeries::new(grip.iter().copied(), GREY.stroke_width(1)))
-                .map_err(err)?
-                .label("grip")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY));
-            c.draw_series(LineSeries::new(
-                valve.iter().copied(),
-                GREEN.stroke_width(2),
-            ))
-            .map_err(err)?
-            .label("valve")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREEN.stroke_width(2)));
+            line(&mut c, &grip, GREY.stroke_width(1), "grip")?;
+            line(&mut c, &valve, GREEN.stroke_width(2), "valve")?;
             c.configure_series_labels()
                 .position(SeriesLabelPosition::LowerRight)
                 .background_style(WHITE.mix(0.8))
