@@ -26,7 +26,9 @@ pub struct ConvertArgs {
     /// zstd level (0 = zstd's default, 3).
     #[arg(long, default_value_t = 0)]
     pub zstd_level: u32,
-    /// zstd worker threads (0 = compress on the converting thread; default: physical cores).
+    /// zstd threads (0 = compress on the converting thread; any other value = one worker thread
+    /// compressing a chunk while the next fills; default: a worker when there is more than one
+    /// core).
     #[arg(long)]
     pub zstd_threads: Option<u32>,
     /// No progress bar.

@@ -10,8 +10,7 @@ use std::fs::File;
 use std::io::{self, BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
 
-use mcap::records::{MessageHeader, Metadata};
-use mcap::{Attachment, WriteOptions, Writer};
+use crate::mcap_out::McapWriter;
 
 use mb_rides::decode::{self, DBC_TEXT};
 use mb_rides::reorder::{Merge, Timestamped};
@@ -20,6 +19,28 @@ use mb_rides::session::SessionRecords;
 use mb_rides::{discover, DiscoverError, Issue, Record, Rides, Session, SessionKey, Timed};
 
 use crate::topics;
+
+/// Target uncompressed chunk size (the `mcap` crate writer's default, 1 MiB).
+pub const DEFAULT_CHUNK_SIZE: u64 = 1024 * 1024;
+
+/// zstd level for `compression_level` (0 = zstd's default, 3).
+pub fn zstd_level(compression_level: u32) -> i32 {
+    if compression_level == 0 {
+        3
+    } else {
+        i32::try_from(compression_level).unwrap_or(22).min(22)
+    }
+}
+
+/// Whether chunks are compressed on a worker thread: `Some(0)` = on the converting thread;
+/// otherwise a worker when the machine has more than one core.
+fn compression_worker(threads: Option<u32>) -> bool {
+    match threads {
+        Some(0) => false,
+        Some(_) => true,
+        None => std::thread::available_parallelism().is_ok_and(|n| n.get() > 1),
+    }
+}
 
 /// Exit status: everything converted.
 pub const EXIT_OK: u8 = 0;
@@ -39,8 +60,9 @@ pub struct ConvertOptions {
     pub progress: bool,
     /// zstd level; 0 = zstd's default (3).
     pub compression_level: u32,
-    /// zstd worker threads; None = the mcap crate's default (physical cores), 0 = compress on
-    /// the calling thread.
+    /// zstd threads: `Some(0)` = compress on the calling thread; any other value = one worker
+    /// thread that compresses a chunk while the next one fills; None = a worker when the machine
+    /// has more than one core.
     pub compression_threads: Option<u32>,
     /// Target uncompressed chunk size.
     pub chunk_size: u64,
@@ -54,7 +76,7 @@ impl ConvertOptions {
             progress: true,
             compression_level: 0,
             compression_threads: None,
-            chunk_size: WriteOptions::DEFAULT_CHUNK_SIZE,
+            chunk_size: DEFAULT_CHUNK_SIZE,
         }
     }
 }
@@ -72,6 +94,8 @@ pub struct ConvertSummary {
     pub issues: Vec<Issue>,
     /// Uncompressed bytes of all message payloads written (for the benchmark's zstd floor).
     pub message_bytes: u64,
+    /// The MCAP writer's totals (summed over the output files).
+    pub writer: crate::mcap_out::Stats,
 }
 
 impl ConvertSummary {
@@ -274,22 +298,20 @@ fn write_file(
         path: path.to_path_buf(),
         error,
     })?;
-    let mut write_options = WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_level(options.compression_level)
-        .chunk_size(Some(options.chunk_size))
-        .profile("")
-        .library(concat!("mb-convert ", env!("CARGO_PKG_VERSION")));
-    if let Some(threads) = options.compression_threads {
-        write_options = write_options.compression_threads(threads);
-    }
-    let writer = write_options
-        .create(BufWriter::with_capacity(1 << 20, file))
-        .map_err(mcap_err)?;
+    let writer = McapWriter::new(
+        BufWriter::with_capacity(1 << 20, file),
+        "",
+        concat!("mb-convert ", env!("CARGO_PKG_VERSION")),
+        options.chunk_size,
+        zstd_level(options.compression_level),
+        compression_worker(options.compression_threads),
+    )
+    .map_err(|e| mcap_err(e.into()))?;
     let mut out = McapOut::new(writer, tap);
 
     for (i, session) in sessions.iter().enumerate() {
-        write_session_metadata(&mut out.writer, i, sessions.len(), session).map_err(mcap_err)?;
+        write_session_metadata(&mut out.writer, i, sessions.len(), session)
+            .map_err(|e| mcap_err(e.into()))?;
     }
     let first_time = sessions
         .iter()
@@ -297,14 +319,14 @@ fn write_file(
         .min()
         .unwrap_or(0);
     out.writer
-        .attach(&Attachment {
-            log_time: first_time,
-            create_time: first_time,
-            name: "scooter.dbc".into(),
-            media_type: "text/x-dbc".into(),
-            data: std::borrow::Cow::Borrowed(DBC_TEXT.as_bytes()),
-        })
-        .map_err(mcap_err)?;
+        .attach(
+            first_time,
+            first_time,
+            "scooter.dbc",
+            "text/x-dbc",
+            DBC_TEXT.as_bytes(),
+        )
+        .map_err(|e| mcap_err(e.into()))?;
     for (i, session) in sessions.iter().enumerate() {
         let mut seen: Vec<&str> = Vec::new();
         for split in &session.splits {
@@ -320,15 +342,10 @@ fn write_file(
             } else {
                 format!("session{i}/split{}/config.txt", header.header.split)
             };
+            let t = split.start_ns.unwrap_or(first_time);
             out.writer
-                .attach(&Attachment {
-                    log_time: split.start_ns.unwrap_or(first_time),
-                    create_time: split.start_ns.unwrap_or(first_time),
-                    name,
-                    media_type: "text/plain".into(),
-                    data: std::borrow::Cow::Borrowed(header.config.as_bytes()),
-                })
-                .map_err(mcap_err)?;
+                .attach(t, t, &name, "text/plain", header.config.as_bytes())
+                .map_err(|e| mcap_err(e.into()))?;
         }
     }
 
@@ -385,9 +402,9 @@ fn write_file(
         samples.clear();
         match &timed.record {
             Record::Can(frame) => {
-                out.can_raw(t, frame).map_err(mcap_err)?;
+                out.can_raw(t, frame).map_err(|e| mcap_err(e.into()))?;
                 if let Some(msg) = decode::decode(frame) {
-                    out.can_message(t, &msg).map_err(mcap_err)?;
+                    out.can_message(t, &msg).map_err(|e| mcap_err(e.into()))?;
                     extractor.feed_message(&msg, &mut |s| samples.push(s));
                 }
             }
@@ -401,7 +418,7 @@ fn write_file(
             if let (Sample::EcuState(state), Some(tally)) = (sample, modes.get_mut(session)) {
                 tally.see(t, state.mode);
             }
-            out.sample(t, sample).map_err(mcap_err)?;
+            out.sample(t, sample).map_err(|e| mcap_err(e.into()))?;
         }
     }
     for (i, tally) in modes.iter().enumerate() {
@@ -414,17 +431,23 @@ fn write_file(
         }
         metadata.insert("changes".into(), tally.changes.to_string());
         out.writer
-            .write_metadata(&Metadata {
-                name: metadata_name("mode", i, sessions.len()),
-                metadata,
-            })
-            .map_err(mcap_err)?;
+            .metadata(&metadata_name("mode", i, sessions.len()), &metadata)
+            .map_err(|e| mcap_err(e.into()))?;
     }
-    out.writer.finish().map_err(mcap_err)?;
+    let McapOut {
+        writer,
+        messages,
+        message_bytes,
+        topics,
+        counts,
+        ..
+    } = out;
+    let (stats, _) = writer.finish().map_err(|e| mcap_err(e.into()))?;
+    summary.writer.add(&stats);
     summary.input_bytes += sessions.iter().map(|s| s.size()).sum::<u64>();
-    summary.messages += out.messages;
-    summary.message_bytes += out.message_bytes;
-    for (topic, count) in out.topics.iter().zip(&out.counts) {
+    summary.messages += messages;
+    summary.message_bytes += message_bytes;
+    for (topic, count) in topics.iter().zip(&counts) {
         if *count > 0 {
             *summary.messages_per_topic.entry(topic.clone()).or_default() += count;
         }
@@ -465,12 +488,12 @@ impl ModeTally {
     }
 }
 
-fn write_session_metadata<W: io::Write + io::Seek>(
-    writer: &mut Writer<W>,
+fn write_session_metadata<W: io::Write>(
+    writer: &mut McapWriter<W>,
     index: usize,
     sessions: usize,
     session: &Session,
-) -> Result<(), mcap::McapError> {
+) -> io::Result<()> {
     let n = |kind: &str| metadata_name(kind, index, sessions);
     let mut s = BTreeMap::new();
     s.insert("name".to_string(), session.name());
@@ -499,10 +522,7 @@ fn write_session_metadata<W: io::Write + io::Seek>(
             s.insert("source".into(), "box log with unreadable header".into());
         }
     }
-    writer.write_metadata(&Metadata {
-        name: n("session"),
-        metadata: s,
-    })?;
+    writer.metadata(&n("session"), &s)?;
     for split in &session.splits {
         let mut m = BTreeMap::new();
         m.insert("file".to_string(), split.name());
@@ -515,10 +535,7 @@ fn write_session_metadata<W: io::Write + io::Seek>(
             m.insert("config_intact".into(), h.config_intact.to_string());
             m.insert("format_minor".into(), h.header.format_minor.to_string());
         }
-        writer.write_metadata(&Metadata {
-            name: format!("{}/split", n("session")),
-            metadata: m,
-        })?;
+        writer.metadata(&format!("{}/split", n("session")), &m)?;
     }
     if let Some(h) = session.file_header() {
         let fw = h.firmware;
@@ -529,10 +546,7 @@ fn write_session_metadata<W: io::Write + io::Seek>(
             format!("{}.{}.{}", fw.major, fw.minor, fw.patch),
         );
         d.insert("firmware_build".to_string(), format!("{:08x}", fw.build));
-        writer.write_metadata(&Metadata {
-            name: n("device"),
-            metadata: d,
-        })?;
+        writer.metadata(&n("device"), &d)?;
         let c = h.calibration;
         let mut m = BTreeMap::new();
         let mut put = |k: &str, v: String| {
@@ -569,23 +583,23 @@ fn write_session_metadata<W: io::Write + io::Seek>(
         put("crank_missing_teeth", c.crank_missing_teeth.to_string());
         put("tdc_after_gap_ddeg", c.tdc_after_gap_ddeg.to_string());
         put("can_bitrate", c.can_bitrate.to_string());
-        writer.write_metadata(&Metadata {
-            name: n("calibration"),
-            metadata: m,
-        })?;
+        writer.metadata(&n("calibration"), &m)?;
     }
     Ok(())
 }
 
+/// Rounding factors of a DBC message's signals (see [`topics::scale_factor`]).
+type Factors = std::rc::Rc<[Option<f64>]>;
+
 /// The MCAP writer with lazily created channels and per-channel sequence numbers.
 struct McapOut<'t> {
-    writer: Writer<BufWriter<File>>,
+    writer: McapWriter<BufWriter<File>>,
     tap: &'t mut dyn FnMut(&Tapped),
-    fixed: HashMap<&'static str, u16>,
-    can: HashMap<u16, u16>,
+    /// Channel per fixed topic, by position in `topics::FIXED` (0 = not yet created).
+    fixed: [u16; topics::FIXED.len()],
+    /// Channel and signal rounding factors per DBC message id.
+    can: HashMap<u16, (u16, Factors)>,
     sequences: Vec<u32>,
-    buf: Vec<u8>,
-    b64: String,
     /// Messages and topic per channel id.
     counts: Vec<u64>,
     topics: Vec<String>,
@@ -594,15 +608,13 @@ struct McapOut<'t> {
 }
 
 impl<'t> McapOut<'t> {
-    fn new(writer: Writer<BufWriter<File>>, tap: &'t mut dyn FnMut(&Tapped)) -> Self {
+    fn new(writer: McapWriter<BufWriter<File>>, tap: &'t mut dyn FnMut(&Tapped)) -> Self {
         Self {
             writer,
             tap,
-            fixed: HashMap::new(),
+            fixed: [0; topics::FIXED.len()],
             can: HashMap::new(),
             sequences: Vec::new(),
-            buf: Vec::with_capacity(512),
-            b64: String::with_capacity(128),
             counts: Vec::new(),
             topics: Vec::new(),
             messages: 0,
@@ -615,7 +627,7 @@ impl<'t> McapOut<'t> {
         topic: &str,
         schema_name: &str,
         schema: &serde_json::Value,
-    ) -> Result<u16, mcap::McapError> {
+    ) -> io::Result<u16> {
         let data = serde_json::to_vec(schema).unwrap_or_default();
         let schema_id = self.writer.add_schema(schema_name, "jsonschema", &data)?;
         let id = self
@@ -633,18 +645,28 @@ impl<'t> McapOut<'t> {
         Ok(id)
     }
 
-    fn fixed_channel(&mut self, topic: &'static str) -> Result<u16, mcap::McapError> {
-        if let Some(&id) = self.fixed.get(topic) {
-            return Ok(id);
+    fn fixed_channel(&mut self, topic: &'static str) -> io::Result<u16> {
+        let slot = topics::FIXED.iter().position(|&t| t == topic);
+        if let Some(&id) = slot.and_then(|i| self.fixed.get(i)) {
+            if id != 0 {
+                return Ok(id);
+            }
         }
         let (name, schema) = topics::schema(topic).unwrap_or(("", serde_json::json!({})));
         let id = self.add_channel(topic, name, &schema)?;
-        self.fixed.insert(topic, id);
+        if let Some(s) = slot.and_then(|i| self.fixed.get_mut(i)) {
+            *s = id;
+        }
         Ok(id)
     }
 
-    /// Writes `self.buf` on `channel`.
-    fn emit(&mut self, channel: u16, time_ns: u64) -> Result<(), mcap::McapError> {
+    /// Writes a message on `channel` whose payload `encode` appends.
+    fn emit(
+        &mut self,
+        channel: u16,
+        time_ns: u64,
+        encode: impl FnOnce(&mut Vec<u8>),
+    ) -> io::Result<()> {
         let idx = usize::from(channel);
         let sequence = match self.sequences.get_mut(idx) {
             Some(s) => {
@@ -654,65 +676,57 @@ impl<'t> McapOut<'t> {
             }
             None => 0,
         };
-        self.writer.write_to_known_channel(
-            &MessageHeader {
-                channel_id: channel,
-                sequence,
-                log_time: time_ns,
-                publish_time: time_ns,
-            },
-            &self.buf,
-        )?;
+        let data = self
+            .writer
+            .message(channel, sequence, time_ns, time_ns, encode)?;
         (self.tap)(&Tapped {
             channel,
             topic: self.topics.get(idx).map_or("", |t| t.as_str()),
             log_time: time_ns,
-            data: &self.buf,
+            data,
         });
         self.messages += 1;
-        self.message_bytes += self.buf.len() as u64;
+        self.message_bytes += data.len() as u64;
         if let Some(c) = self.counts.get_mut(idx) {
             *c += 1;
         }
         Ok(())
     }
 
-    fn can_raw(&mut self, t: u64, frame: &mb_rides::CanFrame) -> Result<(), mcap::McapError> {
+    fn can_raw(&mut self, t: u64, frame: &mb_rides::CanFrame) -> io::Result<()> {
         let channel = self.fixed_channel(topics::CAN_RAW)?;
-        self.buf.clear();
-        topics::encode_can_raw(&mut self.buf, &mut self.b64, frame);
-        self.emit(channel, t)
+        self.emit(channel, t, |b| topics::encode_can_raw(b, frame))
     }
 
-    fn can_message(
-        &mut self,
-        t: u64,
-        msg: &mb_rides::decode::DecodedMessage,
-    ) -> Result<(), mcap::McapError> {
-        let channel = match self.can.get(&msg.spec.id) {
-            Some(&id) => id,
-            None => {
-                let (name, schema) = topics::can_message_schema(msg.spec);
-                let id = self.add_channel(&topics::can_message_topic(msg.spec), &name, &schema)?;
-                self.can.insert(msg.spec.id, id);
-                id
-            }
+    fn can_message(&mut self, t: u64, msg: &mb_rides::decode::DecodedMessage) -> io::Result<()> {
+        if !self.can.contains_key(&msg.spec.id) {
+            let (name, schema) = topics::can_message_schema(msg.spec);
+            let id = self.add_channel(&topics::can_message_topic(msg.spec), &name, &schema)?;
+            let factors = msg
+                .spec
+                .signals
+                .iter()
+                .map(|s| topics::scale_factor(s.scale))
+                .collect();
+            self.can.insert(msg.spec.id, (id, factors));
+        }
+        let Some((channel, factors)) = self.can.get(&msg.spec.id) else {
+            return Ok(());
         };
-        self.buf.clear();
-        topics::encode_can_message(&mut self.buf, msg);
-        self.emit(channel, t)
+        let (channel, factors) = (*channel, std::rc::Rc::clone(factors));
+        self.emit(channel, t, |b| {
+            topics::encode_can_message_with(b, msg, &factors)
+        })
     }
 
-    fn sample(&mut self, t: u64, sample: &Sample) -> Result<(), mcap::McapError> {
-        self.buf.clear();
-        let topic = topics::encode_sample(&mut self.buf, t, sample);
-        let channel = self.fixed_channel(topic)?;
-        self.emit(channel, t)?;
+    fn sample(&mut self, t: u64, sample: &Sample) -> io::Result<()> {
+        let channel = self.fixed_channel(topics::sample_topic(sample))?;
+        self.emit(channel, t, |b| {
+            topics::encode_sample(b, t, sample);
+        })?;
         if let Sample::Attitude(a) = sample {
             let channel = self.fixed_channel(topics::IMU_EULER)?;
-            self.buf.clear();
-            topics::encode_euler(&mut self.buf, a);
-            self.emit(channel, t)?;
+            self.emit(channel, t, |b| topics::encode_euler(b, a))?;
         }
         Ok(())
     }

@@ -11,6 +11,8 @@ pub mod cli;
 pub mod convert;
 pub mod export;
 pub mod inspect;
+pub mod json;
+pub mod mcap_out;
 pub mod topics;
 
 pub use cli::{run_convert, run_export, run_inspect, ConvertArgs, ExportArgs, InspectArgs};

@@ -7,12 +7,13 @@
 //! Foxglove's JSON rules require.
 
 use base64::Engine as _;
-use serde::Serialize;
 use serde_json::{json, Value};
 
 use mb_rides::scooter_bus::meta::MessageSpec;
-use mb_rides::semantic::{self, Level};
+use mb_rides::semantic;
 use mb_rides::CanFrame;
+
+use crate::json::Obj;
 
 pub const CAN_RAW: &str = "/can/raw";
 pub const VELOCITY: &str = "/vehicle/velocity";
@@ -28,6 +29,43 @@ pub const ECU_STATE: &str = "/ecu/state";
 pub const BATTERY: &str = "/power/battery";
 pub const RTC_SYNC: &str = "/time/rtc_sync";
 pub const EVENTS: &str = "/events";
+
+/// Every fixed topic.
+pub const FIXED: [&str; 14] = [
+    CAN_RAW,
+    VELOCITY,
+    THROTTLE,
+    ENGINE_SPEED,
+    INJECTION,
+    IGNITION,
+    CRANK_TOOTH,
+    IMU_RAW,
+    IMU_ATTITUDE,
+    IMU_EULER,
+    ECU_STATE,
+    BATTERY,
+    RTC_SYNC,
+    EVENTS,
+];
+
+/// Topic of a semantic sample (the one [`encode_sample`] writes).
+pub fn sample_topic(sample: &semantic::Sample) -> &'static str {
+    use semantic::Sample as S;
+    match sample {
+        S::Velocity(_) => VELOCITY,
+        S::Throttle(_) => THROTTLE,
+        S::EcuState(_) => ECU_STATE,
+        S::EngineSpeed(_) => ENGINE_SPEED,
+        S::Injection(_) => INJECTION,
+        S::Ignition(_) => IGNITION,
+        S::CrankTooth(_) => CRANK_TOOTH,
+        S::Imu(_) => IMU_RAW,
+        S::Attitude(_) => IMU_ATTITUDE,
+        S::Battery(_) => BATTERY,
+        S::RtcSync(_) => RTC_SYNC,
+        S::Event(_) => EVENTS,
+    }
+}
 
 /// Topic of a decoded DBC message.
 pub fn can_message_topic(spec: &MessageSpec) -> String {
@@ -326,63 +364,51 @@ pub fn can_message_schema(spec: &MessageSpec) -> (String, Value) {
     )
 }
 
-#[derive(Serialize)]
-struct Time {
-    sec: u64,
-    nsec: u32,
+/// Writes a `/can/raw` message.
+pub fn encode_can_raw(out: &mut Vec<u8>, frame: &CanFrame) {
+    // Base64 of at most 64 payload bytes: 88 characters.
+    let mut b64 = [0u8; 96];
+    let n = base64::engine::general_purpose::STANDARD
+        .encode_slice(frame.payload(), &mut b64)
+        .unwrap_or(0);
+    let mut o = Obj::new(out);
+    o.u64("id", u64::from(frame.id))
+        .bool("extended", frame.extended)
+        .bool("rtr", frame.rtr)
+        .bool("error", frame.error)
+        .bool("fd", frame.fd)
+        .bool("brs", frame.brs)
+        .bool("esi", frame.esi)
+        .u64("dlc", u64::from(frame.dlc()));
+    // Base64 characters need no escaping.
+    let w = o.key("data");
+    w.push(b'"');
+    w.extend_from_slice(b64.get(..n).unwrap_or_default());
+    w.push(b'"');
+    o.str(
+        "direction",
+        frame.direction.map_or("unknown", |d| d.as_str()),
+    )
+    .str("interface", frame.interface_or("can0"));
+    o.end();
 }
 
-impl Time {
-    fn of(ns: u64) -> Self {
-        Self {
-            sec: ns / 1_000_000_000,
-            nsec: (ns % 1_000_000_000) as u32,
-        }
-    }
-}
-
-#[derive(Serialize)]
-struct CanRaw<'a> {
-    id: u32,
-    extended: bool,
-    rtr: bool,
-    error: bool,
-    fd: bool,
-    brs: bool,
-    esi: bool,
-    dlc: u8,
-    data: &'a str,
-    direction: &'static str,
-    interface: &'a str,
-}
-
-/// Writes a `/can/raw` message. `b64` is scratch space.
-pub fn encode_can_raw(out: &mut Vec<u8>, b64: &mut String, frame: &CanFrame) {
-    b64.clear();
-    base64::engine::general_purpose::STANDARD.encode_string(frame.payload(), b64);
-    let msg = CanRaw {
-        id: frame.id,
-        extended: frame.extended,
-        rtr: frame.rtr,
-        error: frame.error,
-        fd: frame.fd,
-        brs: frame.brs,
-        esi: frame.esi,
-        dlc: frame.dlc(),
-        data: b64,
-        direction: frame.direction.map_or("unknown", |d| d.as_str()),
-        interface: frame.interface_or("can0"),
-    };
-    let _ = serde_json::to_writer(out, &msg);
-}
-
-/// Rounds a physical value to its signal's resolution so `0.01 * 4501` prints as `45.01`.
-fn round_to_scale(value: f64, scale: f64) -> f64 {
+/// The factor [`round_to_scale`] rounds with for a signal scale: `10^decimals` for scales
+/// between 0 and 1, None otherwise (no rounding).
+pub fn scale_factor(scale: f64) -> Option<f64> {
     if !(scale.is_finite() && scale > 0.0 && scale < 1.0) {
-        return value;
+        return None;
     }
     let decimals = (-scale.log10()).ceil().clamp(0.0, 9.0) as i32;
-    let factor = 10f64.powi(decimals);
+    Some(10f64.powi(decimals))
+}
+
+/// Rounds with a factor from [`scale_factor`].
+#[inline]
+fn round_with(value: f64, factor: Option<f64>) -> f64 {
+    let Some(factor) = factor else {
+        return value;
+    };
     let rounded = (value * factor).round() / factor;
     if rounded.is_finite() {
         rounded
@@ -391,290 +417,148 @@ fn round_to_scale(value: f64, scale: f64) -> f64 {
     }
 }
 
+/// Rounds a physical value to its signal's resolution so `0.01 * 4501` prints as `45.01`.
+pub fn round_to_scale(value: f64, scale: f64) -> f64 {
+    round_with(value, scale_factor(scale))
+}
+
 /// Writes a `/can/<Message>` message: `{"Signal": value, ...}`.
 pub fn encode_can_message(out: &mut Vec<u8>, msg: &mb_rides::decode::DecodedMessage) {
-    out.push(b'{');
+    let mut o = Obj::new(out);
+    for s in &msg.signals {
+        o.f64(s.spec.name, round_to_scale(s.value, s.spec.scale));
+    }
+    o.end();
+}
+
+/// As [`encode_can_message`], with the signals' [`scale_factor`]s computed once per message
+/// type (`factors[i]` for signal `i`).
+pub fn encode_can_message_with(
+    out: &mut Vec<u8>,
+    msg: &mb_rides::decode::DecodedMessage,
+    factors: &[Option<f64>],
+) {
+    let mut o = Obj::new(out);
     for (i, s) in msg.signals.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
-        let _ = serde_json::to_writer(&mut *out, s.spec.name);
-        out.push(b':');
-        let v = round_to_scale(s.value, s.spec.scale);
-        if v.is_finite() {
-            let _ = serde_json::to_writer(&mut *out, &v);
-        } else {
-            out.extend_from_slice(b"null");
-        }
+        let factor = match factors.get(i) {
+            Some(f) => *f,
+            None => scale_factor(s.spec.scale),
+        };
+        o.f64(s.spec.name, round_with(s.value, factor));
     }
-    out.push(b'}');
+    o.end();
 }
 
-#[derive(Serialize)]
-struct Xyz {
-    x: f64,
-    y: f64,
-    z: f64,
-}
-
-impl From<[f64; 3]> for Xyz {
-    fn from(v: [f64; 3]) -> Self {
-        Self {
-            x: v[0],
-            y: v[1],
-            z: v[2],
-        }
-    }
-}
-
-#[derive(Serialize)]
-struct Quaternion {
-    x: f64,
-    y: f64,
-    z: f64,
-    w: f64,
-}
-
-#[derive(Serialize)]
-struct FrameTransform {
-    timestamp: Time,
-    parent_frame_id: &'static str,
-    child_frame_id: &'static str,
-    translation: Xyz,
-    rotation: Quaternion,
-}
-
-#[derive(Serialize)]
-struct Log<'a> {
-    timestamp: Time,
-    level: u8,
-    message: &'a str,
-    name: &'a str,
-    file: &'a str,
-    line: u32,
-}
-
-#[derive(Serialize)]
-struct EcuStateMsg<'a> {
-    mode: &'a str,
-    cruise: &'a str,
-    failsafe_class: u8,
-    errors: Vec<u8>,
-    cruise_set_kmh: f64,
-    tss_emulated: bool,
-    ignition_relay_closed: bool,
-}
-
-fn level_number(level: Level) -> u8 {
-    level as u8
+fn xyz(o: &mut Obj<'_>, key: &str, v: [f64; 3]) {
+    o.obj(key, |o| {
+        o.f64("x", v[0]).f64("y", v[1]).f64("z", v[2]);
+    });
 }
 
 /// Writes the message of a semantic sample; returns its topic.
 pub fn encode_sample(out: &mut Vec<u8>, time_ns: u64, sample: &semantic::Sample) -> &'static str {
     use semantic::Sample as S;
-    let w = &mut *out;
-    let r = match sample {
+    let mut o = Obj::new(out);
+    let topic = match sample {
         S::Velocity(v) => {
-            #[derive(Serialize)]
-            struct M {
-                set_kmh: f64,
-                measured_kmh: f64,
-                rear_kmh: f64,
-                front_valid: bool,
-                rear_valid: bool,
-            }
-            let r = serde_json::to_writer(
-                w,
-                &M {
-                    set_kmh: v.set_kmh,
-                    measured_kmh: v.measured_kmh,
-                    rear_kmh: v.rear_kmh,
-                    front_valid: v.front_valid,
-                    rear_valid: v.rear_valid,
-                },
-            );
-            (VELOCITY, r)
+            o.f64("set_kmh", v.set_kmh)
+                .f64("measured_kmh", v.measured_kmh)
+                .f64("rear_kmh", v.rear_kmh)
+                .bool("front_valid", v.front_valid)
+                .bool("rear_valid", v.rear_valid);
+            VELOCITY
         }
         S::Throttle(t) => {
-            #[derive(Serialize)]
-            struct M {
-                grip_percent: Option<f64>,
-                valve_command_percent: Option<f64>,
-                valve_percent: Option<f64>,
-            }
-            let r = serde_json::to_writer(
-                w,
-                &M {
-                    grip_percent: t.grip_percent,
-                    valve_command_percent: t.valve_command_percent,
-                    valve_percent: t.valve_percent,
-                },
-            );
-            (THROTTLE, r)
+            o.opt_f64("grip_percent", t.grip_percent)
+                .opt_f64("valve_command_percent", t.valve_command_percent)
+                .opt_f64("valve_percent", t.valve_percent);
+            THROTTLE
         }
         S::EcuState(s) => {
-            let r = serde_json::to_writer(
-                w,
-                &EcuStateMsg {
-                    mode: s.mode,
-                    cruise: s.cruise,
-                    failsafe_class: s.failsafe_class,
-                    errors: s.error_ids().collect(),
-                    cruise_set_kmh: s.cruise_set_kmh,
-                    tss_emulated: s.tss_emulated,
-                    ignition_relay_closed: s.ignition_relay_closed,
-                },
-            );
-            (ECU_STATE, r)
+            o.str("mode", s.mode)
+                .str("cruise", s.cruise)
+                .u64("failsafe_class", u64::from(s.failsafe_class));
+            let w = o.key("errors");
+            w.push(b'[');
+            for (i, id) in s.error_ids().enumerate() {
+                if i > 0 {
+                    w.push(b',');
+                }
+                w.extend_from_slice(itoa::Buffer::new().format(id).as_bytes());
+            }
+            w.push(b']');
+            o.f64("cruise_set_kmh", s.cruise_set_kmh)
+                .bool("tss_emulated", s.tss_emulated)
+                .bool("ignition_relay_closed", s.ignition_relay_closed);
+            ECU_STATE
         }
         S::EngineSpeed(e) => {
-            #[derive(Serialize)]
-            struct M {
-                rpm: f64,
-            }
-            (ENGINE_SPEED, serde_json::to_writer(w, &M { rpm: e.rpm }))
+            o.f64("rpm", e.rpm);
+            ENGINE_SPEED
         }
         S::Injection(i) => {
-            #[derive(Serialize)]
-            struct M {
-                pulse_us: f64,
-                fuel_ul: Option<f64>,
-                battery_v: Option<f64>,
-            }
-            let r = serde_json::to_writer(
-                w,
-                &M {
-                    pulse_us: i.pulse_us,
-                    fuel_ul: i.fuel_ul.filter(|f| f.is_finite()),
-                    battery_v: i.battery_v,
-                },
-            );
-            (INJECTION, r)
+            o.f64("pulse_us", i.pulse_us)
+                .opt_f64("fuel_ul", i.fuel_ul)
+                .opt_f64("battery_v", i.battery_v);
+            INJECTION
         }
         S::Ignition(i) => {
-            #[derive(Serialize)]
-            struct M {
-                advance_deg: f64,
-                dwell_us: Option<f64>,
-            }
-            let r = serde_json::to_writer(
-                w,
-                &M {
-                    advance_deg: i.advance_deg,
-                    dwell_us: i.dwell_us,
-                },
-            );
-            (IGNITION, r)
+            o.f64("advance_deg", i.advance_deg)
+                .opt_f64("dwell_us", i.dwell_us);
+            IGNITION
         }
         S::CrankTooth(c) => {
-            #[derive(Serialize)]
-            struct M {
-                tooth: u8,
-                period_us: u32,
-            }
-            let r = serde_json::to_writer(
-                w,
-                &M {
-                    tooth: c.tooth,
-                    period_us: c.period_us,
-                },
-            );
-            (CRANK_TOOTH, r)
+            o.u64("tooth", u64::from(c.tooth))
+                .u64("period_us", u64::from(c.period_us));
+            CRANK_TOOTH
         }
         S::Imu(m) => {
-            #[derive(Serialize)]
-            struct M {
-                accel_mps2: Xyz,
-                gyro_dps: Xyz,
-            }
-            let r = serde_json::to_writer(
-                w,
-                &M {
-                    accel_mps2: m.accel_mps2.into(),
-                    gyro_dps: m.gyro_dps.into(),
-                },
-            );
-            (IMU_RAW, r)
+            xyz(&mut o, "accel_mps2", m.accel_mps2);
+            xyz(&mut o, "gyro_dps", m.gyro_dps);
+            IMU_RAW
         }
         S::Attitude(a) => {
-            // Encoded twice by the caller: FrameTransform here, Euler via encode_euler.
+            // The caller also writes `/imu/euler` (encode_euler) for the same sample.
             let q = a.quaternion();
-            let r = serde_json::to_writer(
-                w,
-                &FrameTransform {
-                    timestamp: Time::of(time_ns),
-                    parent_frame_id: LEVEL_FRAME,
-                    child_frame_id: VEHICLE_FRAME,
-                    translation: Xyz {
-                        x: 0.0,
-                        y: 0.0,
-                        z: 0.0,
-                    },
-                    rotation: Quaternion {
-                        x: q[0],
-                        y: q[1],
-                        z: q[2],
-                        w: q[3],
-                    },
-                },
-            );
-            (IMU_ATTITUDE, r)
+            o.time("timestamp", time_ns)
+                .str("parent_frame_id", LEVEL_FRAME)
+                .str("child_frame_id", VEHICLE_FRAME);
+            xyz(&mut o, "translation", [0.0; 3]);
+            o.obj("rotation", |r| {
+                r.f64("x", q[0])
+                    .f64("y", q[1])
+                    .f64("z", q[2])
+                    .f64("w", q[3]);
+            });
+            IMU_ATTITUDE
         }
         S::Battery(b) => {
-            #[derive(Serialize)]
-            struct M {
-                volts: f64,
-            }
-            (BATTERY, serde_json::to_writer(w, &M { volts: b.volts }))
+            o.f64("volts", b.volts);
+            BATTERY
         }
         S::RtcSync(s) => {
-            #[derive(Serialize)]
-            struct M {
-                unix_us: i64,
-                source: &'static str,
-            }
-            let r = serde_json::to_writer(
-                w,
-                &M {
-                    unix_us: s.unix_us,
-                    source: s.source,
-                },
-            );
-            (RTC_SYNC, r)
+            o.i64("unix_us", s.unix_us).str("source", s.source);
+            RTC_SYNC
         }
         S::Event(e) => {
-            let r = serde_json::to_writer(
-                w,
-                &Log {
-                    timestamp: Time::of(time_ns),
-                    level: level_number(e.level),
-                    message: &e.message,
-                    name: e.name,
-                    file: e.file.as_deref().unwrap_or(""),
-                    line: 0,
-                },
-            );
-            (EVENTS, r)
+            o.time("timestamp", time_ns)
+                .u64("level", e.level as u64)
+                .str("message", &e.message)
+                .str("name", e.name)
+                .str("file", e.file.as_deref().unwrap_or(""))
+                .u64("line", 0);
+            EVENTS
         }
     };
-    debug_assert!(r.1.is_ok());
-    r.0
+    o.end();
+    topic
 }
 
 /// `/imu/euler` for an attitude sample.
 pub fn encode_euler(out: &mut Vec<u8>, a: &semantic::Attitude) {
-    #[derive(Serialize)]
-    struct M {
-        roll_deg: f64,
-        pitch_deg: f64,
-        long_accel_mps2: f64,
-    }
-    let _ = serde_json::to_writer(
-        out,
-        &M {
-            roll_deg: a.roll_deg,
-            pitch_deg: a.pitch_deg,
-            long_accel_mps2: a.long_accel_mps2,
-        },
-    );
+    let mut o = Obj::new(out);
+    o.f64("roll_deg", a.roll_deg)
+        .f64("pitch_deg", a.pitch_deg)
+        .f64("long_accel_mps2", a.long_accel_mps2);
+    o.end();
 }

@@ -1,0 +1,199 @@
+//! A direct JSON writer for message payloads: appends to a reused `Vec<u8>`, no intermediate
+//! values, no allocation per message. Numbers are formatted exactly as `serde_json` formats them
+//! (its float formatter `zmij`, shortest round-trip; `itoa` for integers; non-finite floats as
+//! `null`), strings escaped as `serde_json` escapes them.
+
+/// An object being written: `{`, then `"key":value` pairs separated by commas, then `}`.
+pub struct Obj<'a> {
+    out: &'a mut Vec<u8>,
+    first: bool,
+}
+
+impl<'a> Obj<'a> {
+    pub fn new(out: &'a mut Vec<u8>) -> Self {
+        out.push(b'{');
+        Self { out, first: true }
+    }
+
+    /// Writes the key of the next pair (escaped as a JSON string).
+    #[inline]
+    pub fn key(&mut self, key: &str) -> &mut Vec<u8> {
+        if !self.first {
+            self.out.push(b',');
+        }
+        self.first = false;
+        string(self.out, key);
+        self.out.push(b':');
+        self.out
+    }
+
+    pub fn f64(&mut self, key: &str, v: f64) -> &mut Self {
+        let out = self.key(key);
+        f64_value(out, v);
+        self
+    }
+
+    pub fn opt_f64(&mut self, key: &str, v: Option<f64>) -> &mut Self {
+        let out = self.key(key);
+        match v {
+            Some(v) => f64_value(out, v),
+            None => out.extend_from_slice(b"null"),
+        }
+        self
+    }
+
+    pub fn u64(&mut self, key: &str, v: u64) -> &mut Self {
+        let out = self.key(key);
+        out.extend_from_slice(itoa::Buffer::new().format(v).as_bytes());
+        self
+    }
+
+    pub fn i64(&mut self, key: &str, v: i64) -> &mut Self {
+        let out = self.key(key);
+        out.extend_from_slice(itoa::Buffer::new().format(v).as_bytes());
+        self
+    }
+
+    pub fn bool(&mut self, key: &str, v: bool) -> &mut Self {
+        let out = self.key(key);
+        out.extend_from_slice(if v { b"true" } else { b"false" });
+        self
+    }
+
+    pub fn str(&mut self, key: &str, v: &str) -> &mut Self {
+        let out = self.key(key);
+        string(out, v);
+        self
+    }
+
+    /// A nested object under `key`, written by `f`.
+    pub fn obj(&mut self, key: &str, f: impl FnOnce(&mut Obj<'_>)) -> &mut Self {
+        let out = self.key(key);
+        let mut inner = Obj::new(out);
+        f(&mut inner);
+        inner.end();
+        self
+    }
+
+    /// `"key":{"sec":..,"nsec":..}` for a time in ns.
+    pub fn time(&mut self, key: &str, ns: u64) -> &mut Self {
+        self.obj(key, |o| {
+            o.u64("sec", ns / 1_000_000_000)
+                .u64("nsec", ns % 1_000_000_000);
+        })
+    }
+
+    pub fn end(self) {
+        self.out.push(b'}');
+    }
+}
+
+/// A float as `serde_json` writes it (`null` when not finite).
+#[inline]
+pub fn f64_value(out: &mut Vec<u8>, v: f64) {
+    if v.is_finite() {
+        out.extend_from_slice(zmij::Buffer::new().format_finite(v).as_bytes());
+    } else {
+        out.extend_from_slice(b"null");
+    }
+}
+
+/// A JSON string, escaped as `serde_json` escapes it.
+pub fn string(out: &mut Vec<u8>, s: &str) {
+    out.push(b'"');
+    let bytes = s.as_bytes();
+    // Fast path (every key and almost every value): nothing to escape.
+    if bytes.iter().all(|&b| b >= 0x20 && b != b'"' && b != b'\\') {
+        out.extend_from_slice(bytes);
+        out.push(b'"');
+        return;
+    }
+    let mut start = 0;
+    for (i, &b) in bytes.iter().enumerate() {
+        let esc: &[u8] = match b {
+            b'"' => b"\\\"",
+            b'\\' => b"\\\\",
+            b'\n' => b"\\n",
+            b'\r' => b"\\r",
+            b'\t' => b"\\t",
+            0x08 => b"\\b",
+            0x0c => b"\\f",
+            0x00..=0x1f => b"",
+            _ => continue,
+        };
+        out.extend_from_slice(&bytes[start..i]);
+        if esc.is_empty() {
+            const HEX: &[u8; 16] = b"0123456789abcdef";
+            out.extend_from_slice(b"\\u00");
+            out.push(HEX[usize::from(b >> 4)]);
+            out.push(HEX[usize::from(b & 0xf)]);
+        } else {
+            out.extend_from_slice(esc);
+        }
+        start = i + 1;
+    }
+    out.extend_from_slice(&bytes[start..]);
+    out.push(b'"');
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strings_escape_like_serde_json() {
+        for s in [
+            "plain",
+            "quote \" and \\ backslash",
+            "ctl \u{1} \u{1f} \n \r \t \u{8} \u{c} end",
+            "unicode é ✓ \u{7f}",
+            "",
+        ] {
+            let mut out = Vec::new();
+            string(&mut out, s);
+            assert_eq!(out, serde_json::to_vec(s).unwrap(), "{s:?}");
+        }
+    }
+
+    #[test]
+    fn numbers_format_like_serde_json() {
+        for v in [
+            0.0,
+            -0.0,
+            1.0,
+            45.01,
+            0.1 + 0.2,
+            1e21,
+            1e-7,
+            -123456.789,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+        ] {
+            let mut out = Vec::new();
+            f64_value(&mut out, v);
+            assert_eq!(out, serde_json::to_vec(&v).unwrap(), "{v}");
+        }
+        for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut out = Vec::new();
+            f64_value(&mut out, v);
+            assert_eq!(out, b"null");
+            assert_eq!(serde_json::to_vec(&v).unwrap(), b"null");
+        }
+        let mut out = Vec::new();
+        let mut o = Obj::new(&mut out);
+        o.u64("a", u64::MAX)
+            .i64("b", i64::MIN)
+            .bool("c", true)
+            .opt_f64("d", None)
+            .time("t", 1_700_000_000_123_456_789);
+        o.end();
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            format!(
+                "{{\"a\":{},\"b\":{},\"c\":true,\"d\":null,\"t\":{{\"sec\":1700000000,\"nsec\":123456789}}}}",
+                u64::MAX,
+                i64::MIN
+            )
+        );
+    }
+}
