@@ -26,7 +26,7 @@
 //! * Limits ("limit %" row): the P term is clamped to -100..100 %, the I term to 0..100 %; the
 //!   integrator state itself is clamped to `[0, 100 / K_I]` so `K_I * S` never leaves 0..100 %
 //!   (anti-windup), and it is not moved further into a saturated output (conditional
-//!   integration). The throttle command `Pos_thr` is clamped to 0..100 %.
+//!   integration). `Pos_thr` (the demand, see Output below) is clamped to 0..100 %.
 //!
 //! * Eq. 9 band, overspeed side (not in the paper): the integrator is also reset while the
 //!   vehicle is more than [`PiParams::overspeed_reset_kmh`] (0.5 km/h) above the set velocity,
@@ -57,7 +57,8 @@ pub const THROTTLE_MAX_PCT: f32 = 100.0;
 /// How Eq. 9's threshold is compared with the deviation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum IntegratorGate {
-    /// `|dev| <= T_I`: the error band centred on the set point (default).
+    /// `|dev| <= T_I`: the error band centred on the set point, and no more than
+    /// [`PiParams::overspeed_reset_kmh`] of overspeed (default).
     #[default]
     Band,
     /// `dev <= T_I` literally: overspeed never resets the integrator.
@@ -174,12 +175,10 @@ impl VelocityController {
         }
         let dev = v_set_kmh - v_sc_kmh;
         let g = gains(p, v_sc_kmh, v_set_kmh);
-        let gated = match self.gate {
-            IntegratorGate::Band => dev.abs(),
-            IntegratorGate::Signed => dev,
+        let enabled = match self.gate {
+            IntegratorGate::Band => dev.abs() <= g.t_i && dev >= -p.overspeed_reset_kmh,
+            IntegratorGate::Signed => dev <= g.t_i,
         };
-        let enabled = gated <= g.t_i
-            && (self.gate == IntegratorGate::Signed || dev >= -p.overspeed_reset_kmh);
         let p_term = (g.kp * dev).clamp(p.p_term_min, p.p_term_max);
 
         if enabled {
