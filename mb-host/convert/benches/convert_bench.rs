@@ -190,6 +190,10 @@ fn main() {
         "  ratio            {:>10.2} x   conversion / zstd floor (target <= 2.00)",
         secs / floor
     );
+    println!(
+        "  ratio (records)  {:>10.2} x   conversion / the writer's zstd on its chunk records (payload + the 31-byte MCAP framing of each message)",
+        secs / full.writer_zstd.as_secs_f64().max(1e-9)
+    );
     println!("  breakdown of the conversion:");
     println!(
         "    read + decode  {:>10.3} s   ({:.2} x floor; log-time order, DBC decoding, semantic samples, no output)",

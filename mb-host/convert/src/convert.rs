@@ -5,7 +5,7 @@
 //! (`mb_rides::reorder::Merge`), so the output is in log-time order while memory stays
 //! O(window + sessions), never O(input).
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{self, BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
@@ -588,17 +588,15 @@ fn write_session_metadata<W: io::Write>(
     Ok(())
 }
 
-/// Rounding factors of a DBC message's signals (see [`topics::scale_factor`]).
-type Factors = std::rc::Rc<[Option<f64>]>;
-
 /// The MCAP writer with lazily created channels and per-channel sequence numbers.
 struct McapOut<'t> {
     writer: McapWriter<BufWriter<File>>,
     tap: &'t mut dyn FnMut(&Tapped),
     /// Channel per fixed topic, by position in `topics::FIXED` (0 = not yet created).
     fixed: [u16; topics::FIXED.len()],
-    /// Channel and signal rounding factors per DBC message id.
-    can: HashMap<u16, (u16, Factors)>,
+    /// Channel and encoding layout by DBC message id (a vector: ids are 11-bit, and a lookup
+    /// per frame is on the hot path).
+    can: Vec<Option<(u16, std::rc::Rc<topics::CanLayout>)>>,
     sequences: Vec<u32>,
     /// Messages and topic per channel id.
     counts: Vec<u64>,
@@ -613,7 +611,7 @@ impl<'t> McapOut<'t> {
             writer,
             tap,
             fixed: [0; topics::FIXED.len()],
-            can: HashMap::new(),
+            can: Vec::new(),
             sequences: Vec::new(),
             counts: Vec::new(),
             topics: Vec::new(),
@@ -699,24 +697,20 @@ impl<'t> McapOut<'t> {
     }
 
     fn can_message(&mut self, t: u64, msg: &mb_rides::decode::DecodedMessage) -> io::Result<()> {
-        if !self.can.contains_key(&msg.spec.id) {
+        let slot = usize::from(msg.spec.id);
+        if self.can.get(slot).is_none_or(|c| c.is_none()) {
             let (name, schema) = topics::can_message_schema(msg.spec);
             let id = self.add_channel(&topics::can_message_topic(msg.spec), &name, &schema)?;
-            let factors = msg
-                .spec
-                .signals
-                .iter()
-                .map(|s| topics::scale_factor(s.scale))
-                .collect();
-            self.can.insert(msg.spec.id, (id, factors));
+            if self.can.len() <= slot {
+                self.can.resize(slot + 1, None);
+            }
+            self.can[slot] = Some((id, std::rc::Rc::new(topics::CanLayout::new(msg.spec))));
         }
-        let Some((channel, factors)) = self.can.get(&msg.spec.id) else {
+        let Some(Some((channel, layout))) = self.can.get(slot) else {
             return Ok(());
         };
-        let (channel, factors) = (*channel, std::rc::Rc::clone(factors));
-        self.emit(channel, t, |b| {
-            topics::encode_can_message_with(b, msg, &factors)
-        })
+        let (channel, layout) = (*channel, std::rc::Rc::clone(layout));
+        self.emit(channel, t, |b| layout.encode(b, msg))
     }
 
     fn sample(&mut self, t: u64, sample: &Sample) -> io::Result<()> {

@@ -15,15 +15,37 @@ impl<'a> Obj<'a> {
         Self { out, first: true }
     }
 
-    /// Writes the key of the next pair (escaped as a JSON string).
+    /// Writes the key of the next pair. Keys are this crate's field names (identifiers, checked
+    /// in debug builds, which every topic's tests run), so they are copied without an escape scan:
+    /// the scan was a tenth of the encoding time.
     #[inline]
     pub fn key(&mut self, key: &str) -> &mut Vec<u8> {
+        debug_assert!(is_plain(key), "JSON key {key:?} needs escaping");
+        self.out.reserve(key.len() + 4);
         if !self.first {
             self.out.push(b',');
         }
         self.first = false;
-        string(self.out, key);
-        self.out.push(b':');
+        self.out.push(b'"');
+        self.out.extend_from_slice(key.as_bytes());
+        self.out.extend_from_slice(b"\":");
+        self.out
+    }
+
+    /// Writes pre-encoded pairs (`"a":1,"b":true`, escaped by their maker).
+    #[inline]
+    pub fn raw_pairs(&mut self, encoded: &[u8]) {
+        self.raw_key(encoded);
+    }
+
+    /// Writes a pre-encoded key (from [`key_bytes`]) and returns the buffer for its value.
+    #[inline]
+    pub fn raw_key(&mut self, encoded: &[u8]) -> &mut Vec<u8> {
+        if !self.first {
+            self.out.push(b',');
+        }
+        self.first = false;
+        self.out.extend_from_slice(encoded);
         self.out
     }
 
@@ -98,12 +120,27 @@ pub fn f64_value(out: &mut Vec<u8>, v: f64) {
     }
 }
 
+/// True when `s` needs no escaping in a JSON string.
+#[inline]
+pub fn is_plain(s: &str) -> bool {
+    s.bytes().all(|b| b >= 0x20 && b != b'"' && b != b'\\')
+}
+
+/// `"key":` escaped, for [`Obj::raw_key`]: keys that come from data (DBC signal names) are
+/// encoded once per channel instead of once per message.
+pub fn key_bytes(key: &str) -> Vec<u8> {
+    let mut out = Vec::with_capacity(key.len() + 3);
+    string(&mut out, key);
+    out.push(b':');
+    out
+}
+
 /// A JSON string, escaped as `serde_json` escapes it.
 pub fn string(out: &mut Vec<u8>, s: &str) {
     out.push(b'"');
     let bytes = s.as_bytes();
-    // Fast path (every key and almost every value): nothing to escape.
-    if bytes.iter().all(|&b| b >= 0x20 && b != b'"' && b != b'\\') {
+    // Fast path (almost every value): nothing to escape.
+    if is_plain(s) {
         out.extend_from_slice(bytes);
         out.push(b'"');
         return;

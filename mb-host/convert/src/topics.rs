@@ -13,7 +13,7 @@ use mb_rides::scooter_bus::meta::MessageSpec;
 use mb_rides::semantic;
 use mb_rides::CanFrame;
 
-use crate::json::Obj;
+use crate::json::{self, Obj};
 
 pub const CAN_RAW: &str = "/can/raw";
 pub const VELOCITY: &str = "/vehicle/velocity";
@@ -364,6 +364,25 @@ pub fn can_message_schema(spec: &MessageSpec) -> (String, Value) {
     )
 }
 
+const CAN_RAW_FLAGS: [&str; 6] = ["extended", "rtr", "error", "fd", "brs", "esi"];
+
+/// `,"extended":false,"rtr":false,...` for every combination of the six flags (bit i = flag i).
+fn can_raw_flags() -> &'static [Vec<u8>] {
+    static PIECES: std::sync::OnceLock<Vec<Vec<u8>>> = std::sync::OnceLock::new();
+    PIECES.get_or_init(|| {
+        (0..1usize << CAN_RAW_FLAGS.len())
+            .map(|bits| {
+                let mut piece = Vec::new();
+                for (i, name) in CAN_RAW_FLAGS.iter().enumerate() {
+                    let value = bits & (1 << i) != 0;
+                    piece.extend_from_slice(format!(",\"{name}\":{value}").as_bytes());
+                }
+                piece
+            })
+            .collect()
+    })
+}
+
 /// Writes a `/can/raw` message.
 pub fn encode_can_raw(out: &mut Vec<u8>, frame: &CanFrame) {
     // Base64 of at most 64 payload bytes: 88 characters.
@@ -372,14 +391,25 @@ pub fn encode_can_raw(out: &mut Vec<u8>, frame: &CanFrame) {
         .encode_slice(frame.payload(), &mut b64)
         .unwrap_or(0);
     let mut o = Obj::new(out);
-    o.u64("id", u64::from(frame.id))
-        .bool("extended", frame.extended)
-        .bool("rtr", frame.rtr)
-        .bool("error", frame.error)
-        .bool("fd", frame.fd)
-        .bool("brs", frame.brs)
-        .bool("esi", frame.esi)
-        .u64("dlc", u64::from(frame.dlc()));
+    o.u64("id", u64::from(frame.id));
+    // The six flags as one pre-written piece: a /can/raw message per frame makes this the
+    // busiest topic, and six key/value writes cost more than the rest of the message.
+    let flags = [
+        frame.extended,
+        frame.rtr,
+        frame.error,
+        frame.fd,
+        frame.brs,
+        frame.esi,
+    ];
+    let bits = flags
+        .iter()
+        .enumerate()
+        .fold(0usize, |acc, (i, &f)| acc | (usize::from(f) << i));
+    if let Some(piece) = can_raw_flags().get(bits) {
+        o.raw_pairs(&piece[1..]);
+    }
+    o.u64("dlc", u64::from(frame.dlc()));
     // Base64 characters need no escaping.
     let w = o.key("data");
     w.push(b'"');
@@ -422,31 +452,43 @@ pub fn round_to_scale(value: f64, scale: f64) -> f64 {
     round_with(value, scale_factor(scale))
 }
 
-/// Writes a `/can/<Message>` message: `{"Signal": value, ...}`.
-pub fn encode_can_message(out: &mut Vec<u8>, msg: &mb_rides::decode::DecodedMessage) {
-    let mut o = Obj::new(out);
-    for s in &msg.signals {
-        o.f64(s.spec.name, round_to_scale(s.value, s.spec.scale));
-    }
-    o.end();
+/// How a DBC message's signals are written, worked out once per message type: each signal's
+/// encoded key and rounding factor (see [`scale_factor`]).
+pub struct CanLayout {
+    keys: Vec<Vec<u8>>,
+    factors: Vec<Option<f64>>,
 }
 
-/// As [`encode_can_message`], with the signals' [`scale_factor`]s computed once per message
-/// type (`factors[i]` for signal `i`).
-pub fn encode_can_message_with(
-    out: &mut Vec<u8>,
-    msg: &mb_rides::decode::DecodedMessage,
-    factors: &[Option<f64>],
-) {
-    let mut o = Obj::new(out);
-    for (i, s) in msg.signals.iter().enumerate() {
-        let factor = match factors.get(i) {
-            Some(f) => *f,
-            None => scale_factor(s.spec.scale),
-        };
-        o.f64(s.spec.name, round_with(s.value, factor));
+impl CanLayout {
+    pub fn new(spec: &MessageSpec) -> Self {
+        Self {
+            keys: spec
+                .signals
+                .iter()
+                .map(|s| json::key_bytes(s.name))
+                .collect(),
+            factors: spec.signals.iter().map(|s| scale_factor(s.scale)).collect(),
+        }
     }
-    o.end();
+
+    /// Writes a `/can/<Message>` message of this type: `{"Signal": value, ...}`, each value
+    /// rounded to its signal's resolution.
+    pub fn encode(&self, out: &mut Vec<u8>, msg: &mb_rides::decode::DecodedMessage) {
+        let mut o = Obj::new(out);
+        for (i, s) in msg.signals.iter().enumerate() {
+            match (self.keys.get(i), self.factors.get(i)) {
+                (Some(key), Some(&factor)) => {
+                    json::f64_value(o.raw_key(key), round_with(s.value, factor));
+                }
+                // A message of another type than the layout's: still correct, just slower.
+                _ => json::f64_value(
+                    o.raw_key(&json::key_bytes(s.spec.name)),
+                    round_to_scale(s.value, s.spec.scale),
+                ),
+            }
+        }
+        o.end();
+    }
 }
 
 fn xyz(o: &mut Obj<'_>, key: &str, v: [f64; 3]) {
@@ -561,4 +603,78 @@ pub fn encode_euler(out: &mut Vec<u8>, a: &semantic::Attitude) {
         .f64("pitch_deg", a.pitch_deg)
         .f64("long_accel_mps2", a.long_accel_mps2);
     o.end();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(out: &[u8]) -> Value {
+        serde_json::from_slice(out)
+            .unwrap_or_else(|e| panic!("invalid JSON {:?}: {e}", String::from_utf8_lossy(out)))
+    }
+
+    #[test]
+    fn can_raw_writes_every_flag_combination() {
+        for bits in 0..64u8 {
+            let flag = |i: u8| bits & (1 << i) != 0;
+            let mut frame = CanFrame {
+                id: 0x123,
+                extended: flag(0),
+                rtr: flag(1),
+                error: flag(2),
+                fd: flag(3),
+                brs: flag(4),
+                esi: flag(5),
+                len: 2,
+                ..CanFrame::default()
+            };
+            frame.data[..2].copy_from_slice(&[0xAB, 0xCD]);
+            let mut out = Vec::new();
+            encode_can_raw(&mut out, &frame);
+            let v = parse(&out);
+            for (i, name) in CAN_RAW_FLAGS.iter().enumerate() {
+                assert_eq!(v[*name], json!(flag(i as u8)), "{name} in {v}");
+            }
+            assert_eq!(v["id"], json!(0x123));
+            let want = base64::engine::general_purpose::STANDARD.encode(frame.payload());
+            assert_eq!(v["data"], json!(want));
+            if bits == 0 {
+                assert_eq!(want, "q80=");
+            }
+        }
+    }
+
+    #[test]
+    fn can_layout_writes_every_dbc_signal_rounded_to_its_scale() {
+        for spec in mb_rides::decode::messages() {
+            let mut frame = CanFrame {
+                id: u32::from(spec.id),
+                len: 8,
+                ..CanFrame::default()
+            };
+            // Varied bytes so that scaled signals get fractional values.
+            for (i, b) in frame.data[..8].iter_mut().enumerate() {
+                *b = 0x35u8.wrapping_mul(i as u8 + 3);
+            }
+            let Some(msg) = mb_rides::decode::decode(&frame) else {
+                continue;
+            };
+            let mut out = Vec::new();
+            CanLayout::new(spec).encode(&mut out, &msg);
+            let v = parse(&out);
+            let fields = v.as_object().map_or(0, |o| o.len());
+            assert_eq!(fields, msg.signals.len(), "{}: {v}", spec.name);
+            for s in &msg.signals {
+                let want = round_to_scale(s.value, s.spec.scale);
+                assert_eq!(
+                    v[s.spec.name].as_f64(),
+                    Some(want),
+                    "{}.{}",
+                    spec.name,
+                    s.spec.name
+                );
+            }
+        }
+    }
 }
