@@ -116,6 +116,14 @@ impl<R: Read> LogReader<R> {
         }
     }
 
+    /// Yield only the records of type `type_code` (see [`mb_log::LogReader::only_record_type`]):
+    /// the others are not decoded, so a pre-pass for one record type costs little more than
+    /// verifying the blocks.
+    pub fn only_record_type(mut self, type_code: u8) -> Self {
+        self.decoder.only_record_type(Some(type_code));
+        self
+    }
+
     /// Decoder totals (blocks, bad blocks, records, ...).
     pub fn stats(&self) -> &mb_log::ReaderStats {
         self.decoder.stats()

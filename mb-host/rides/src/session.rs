@@ -3,7 +3,7 @@
 use std::io::BufReader;
 
 use mb_log::header::FileHeader;
-use mb_log::record::{Direction as LogDirection, RecordKind};
+use mb_log::record::{type_code, Direction as LogDirection, RecordKind};
 
 use crate::boxlog::{LogHeader, LogItem, LogReader};
 use crate::candump::CandumpReader;
@@ -111,7 +111,7 @@ impl Session {
     }
 
     /// The clock model: split-header anchors plus every RTC-sync record (a pre-pass over the
-    /// files that keeps only the sync records, so memory stays small).
+    /// files that decodes only the sync records, so it is cheap and memory stays small).
     pub fn clock(&self) -> ClockModel {
         let mut anchors: Vec<Anchor> = self
             .splits
@@ -127,7 +127,11 @@ impl Session {
             if !matches!(split.kind, SplitKind::BoxLog(_)) {
                 continue;
             }
-            for item in open_box_split(split) {
+            let Ok(input) = split.location.open() else {
+                continue;
+            };
+            let syncs = LogReader::new(input, split.name()).only_record_type(type_code::RTC_SYNC);
+            for item in syncs {
                 if let LogItem::Record { record, .. } = item {
                     if let RecordKind::RtcSync(sync) = record.kind {
                         anchors.push(Anchor {

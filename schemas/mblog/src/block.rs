@@ -22,6 +22,20 @@ pub const PAYLOAD_CAPACITY: usize = BLOCK_CRC_OFFSET - BLOCK_HEADER_LEN;
 /// CRC-32/ISO-HDLC (the zlib/Ethernet CRC: poly 0x04C11DB7 reflected, init and xorout 0xFFFFFFFF).
 pub static CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
+/// The same CRC with slice-by-16 tables (16 KiB instead of 1 KiB): checking every block's CRC
+/// is the largest single cost of reading a log on a host, and this is several times faster.
+#[cfg(feature = "fast-crc")]
+static BLOCK_CRC32: crc::Crc<u32, crc::Table<16>> =
+    crc::Crc::<u32, crc::Table<16>>::new(&crc::CRC_32_ISO_HDLC);
+
+/// CRC-32 of a block's bytes 0..508 ([`CRC32`]; with feature `fast-crc` the tables are larger).
+fn block_crc(bytes: &[u8]) -> u32 {
+    #[cfg(feature = "fast-crc")]
+    return BLOCK_CRC32.checksum(bytes);
+    #[cfg(not(feature = "fast-crc"))]
+    return CRC32.checksum(bytes);
+}
+
 /// What a block carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u8)]
@@ -140,7 +154,7 @@ pub fn decode_block(block: &Block) -> Result<BlockView<'_>, BlockError> {
         return fail(BlockErrorKind::UnsupportedVersion(block[4]));
     }
     let stored = u32_at(block, BLOCK_CRC_OFFSET);
-    let computed = CRC32.checksum(&block[..BLOCK_CRC_OFFSET]);
+    let computed = block_crc(&block[..BLOCK_CRC_OFFSET]);
     if stored != computed {
         return fail(BlockErrorKind::CrcMismatch { stored, computed });
     }
@@ -187,6 +201,6 @@ pub(crate) fn seal(
     block[8..12].copy_from_slice(&seq.to_le_bytes());
     block[12..16].copy_from_slice(&file_tag.to_le_bytes());
     block[16..24].copy_from_slice(&base_t_us.to_le_bytes());
-    let crc = CRC32.checksum(&block[..BLOCK_CRC_OFFSET]);
+    let crc = block_crc(&block[..BLOCK_CRC_OFFSET]);
     block[BLOCK_CRC_OFFSET..].copy_from_slice(&crc.to_le_bytes());
 }

@@ -7,7 +7,7 @@ use crate::block::{
     CRC32, PAYLOAD_CAPACITY,
 };
 use crate::header::{decode_fixed_header, ConfigInfo, FileHeader, HeaderError};
-use crate::record::{decode_record_at, Record, RecordError};
+use crate::record::{decode_record_at, record_span_at, Record, RecordError};
 
 const BLOCK: u64 = BLOCK_SIZE as u64;
 
@@ -184,6 +184,7 @@ pub struct LogReader {
     eof: bool,
     tail_done: bool,
     stats: ReaderStats,
+    only_type: Option<u8>,
 }
 
 impl Default for LogReader {
@@ -210,7 +211,17 @@ impl LogReader {
             eof: false,
             tail_done: false,
             stats: ReaderStats::default(),
+            only_type: None,
         }
+    }
+
+    /// Decode only records of type `type_code` (e.g. a pre-pass that wants just the
+    /// [`crate::type_code::RTC_SYNC`] records); records of other types are stepped over by their
+    /// length alone: not decoded, not counted in the stats, no issues for them. Blocks are
+    /// verified and reported as always, so the records kept are exactly those a full read
+    /// yields. `None` (the default) decodes every record.
+    pub fn only_record_type(&mut self, type_code: Option<u8>) {
+        self.only_type = type_code;
     }
 
     pub fn stats(&self) -> &ReaderStats {
@@ -288,6 +299,13 @@ impl LogReader {
                     .buf
                     .get(BLOCK_HEADER_LEN..BLOCK_HEADER_LEN + cur.payload_len)
                     .unwrap_or(&[]);
+                if let Some(only) = self.only_type {
+                    let (type_code, next) = record_span_at(payload, cur.pos);
+                    if type_code != only {
+                        self.records = next.map(|pos| RecordCursor { pos, ..cur });
+                        continue;
+                    }
+                }
                 let (item, next) = decode_record_at(payload, cur.pos, cur.base_t_us);
                 self.records = next.map(|pos| RecordCursor { pos, ..cur });
                 match item {

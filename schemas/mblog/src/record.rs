@@ -604,6 +604,17 @@ pub(crate) fn decode_record_at(
     (item, next)
 }
 
+/// Type byte of the record at `pos` and the offset of the next one (None when its header or
+/// body runs past the payload), without decoding its body: the walk of [`decode_record_at`].
+pub(crate) fn record_span_at(payload: &[u8], pos: usize) -> (u8, Option<usize>) {
+    let type_code = payload.get(pos).copied().unwrap_or(0);
+    let next = payload
+        .get(pos + 1)
+        .map(|&len| pos + RECORD_HEADER_LEN + usize::from(len))
+        .filter(|&end| end <= payload.len());
+    (type_code, next)
+}
+
 /// Iterator over the records of one data block payload. Unknown record types are skipped
 /// (counted in [`Records::unknown_skipped`]); a bad record yields `Err` and iteration goes on
 /// with the next one when its length is intact.

@@ -27,6 +27,35 @@ fn changed_blocks(a: &[u8], b: &[u8]) -> std::collections::BTreeSet<usize> {
         .collect()
 }
 
+/// Records and issues of a reader that decodes only records of type `only`.
+fn read_only_type(input: &[u8], only: u8) -> (Vec<Record>, Vec<Issue>) {
+    let mut reader = LogReader::new();
+    reader.only_record_type(Some(only));
+    let (mut records, mut issues) = (Vec::new(), Vec::new());
+    let mut rest = input;
+    let mut finished = false;
+    loop {
+        while let Some(ev) = reader.next_event() {
+            match ev {
+                ReadEvent::Record(r) => records.push(r),
+                ReadEvent::Issue(i) => issues.push(i),
+                _ => {}
+            }
+        }
+        if rest.is_empty() {
+            if finished {
+                break;
+            }
+            reader.finish();
+            finished = true;
+            continue;
+        }
+        let n = reader.feed(rest);
+        rest = &rest[n..];
+    }
+    (records, issues)
+}
+
 fn bad_block_offsets(issues: &[Issue]) -> Vec<u64> {
     issues
         .iter()
@@ -331,6 +360,39 @@ proptest! {
         let last_good = (0..file.blocks()).rev().find(|i| !hit.contains(i)).unwrap_or(0);
         prop_assert_eq!(stats.lost_blocks, hit.iter().filter(|&&b| b < last_good).count() as u64);
         assert_accounted(bytes.len(), &issues, &stats);
+    }
+
+    #[test]
+    fn a_type_filter_keeps_exactly_the_records_of_a_full_read(
+        flips in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..6),
+        cut in prop::collection::vec((any::<prop::sample::Index>(), 0usize..700), 0..3),
+        only in prop::sample::select(vec![
+            type_code::CAN, type_code::INJECTION, type_code::IMU, type_code::RTC_SYNC,
+        ]),
+    ) {
+        let file = sample_file();
+        let mut bytes = file.bytes.clone();
+        for (idx, value) in &flips {
+            let pos = idx.index(bytes.len());
+            bytes[pos] = *value;
+        }
+        for (idx, len) in &cut {
+            let pos = idx.index(bytes.len());
+            let end = (pos + len).min(bytes.len());
+            bytes.drain(pos..end);
+        }
+        let mut full = Vec::new();
+        let mut block_issues = Vec::new();
+        read_all(&bytes, |ev| match ev {
+            ReadEvent::Record(r) if r.kind.type_code() == only => full.push(r),
+            ReadEvent::Issue(i) if !matches!(i.kind, IssueKind::BadRecord(e) if e.type_code != only) => {
+                block_issues.push(i)
+            }
+            _ => {}
+        });
+        let (kept, issues) = read_only_type(&bytes, only);
+        prop_assert_eq!(kept, full);
+        prop_assert_eq!(issues, block_issues);
     }
 
     #[test]
