@@ -87,6 +87,27 @@ impl ClockModel {
     /// time itself is returned (time since power-up, starting at the epoch).
     pub fn utc_ns(&self, mono_us: u64) -> u64 {
         let idx = self.anchors.partition_point(|a| a.mono_us <= mono_us);
+        self.utc_ns_at(idx, mono_us)
+    }
+
+    /// As [`ClockModel::utc_ns`], for a stream of nearby times: `cursor` keeps the anchor
+    /// interval of the previous call, which is checked first (records come nearly in time
+    /// order, so the binary search over the anchors is rarely needed). Same result.
+    pub fn utc_ns_near(&self, mono_us: u64, cursor: &mut usize) -> u64 {
+        let idx = *cursor;
+        let after_prev = idx
+            .checked_sub(1)
+            .and_then(|i| self.anchors.get(i))
+            .is_none_or(|a| a.mono_us <= mono_us);
+        let before_next = self.anchors.get(idx).is_none_or(|a| a.mono_us > mono_us);
+        if !(idx <= self.anchors.len() && after_prev && before_next) {
+            *cursor = self.anchors.partition_point(|a| a.mono_us <= mono_us);
+        }
+        self.utc_ns_at(*cursor, mono_us)
+    }
+
+    /// `idx`: the number of anchors at or before `mono_us`.
+    fn utc_ns_at(&self, idx: usize, mono_us: u64) -> u64 {
         let utc = match (
             idx.checked_sub(1).and_then(|i| self.anchors.get(i)),
             self.anchors.get(idx),
@@ -96,12 +117,32 @@ impl ClockModel {
                 a.utc_ns + (i128::from(mono_us) - i128::from(a.mono_us)) * 1000
             }
             (Some(a), Some(b)) => {
-                let span = i128::from(b.mono_us - a.mono_us);
-                let into = i128::from(mono_us - a.mono_us);
-                a.utc_ns + (b.utc_ns - a.utc_ns) * into / span.max(1)
+                a.utc_ns
+                    + interpolate(
+                        b.utc_ns - a.utc_ns,
+                        mono_us - a.mono_us,
+                        b.mono_us - a.mono_us,
+                    )
             }
         };
         u64::try_from(utc.max(0)).unwrap_or(u64::MAX)
+    }
+}
+
+/// `rise * into / span` (span at least 1), truncated toward zero as in i128. In 64 bits when
+/// nothing overflows there (anchors seconds apart: always), which is several times faster than
+/// the 128-bit division; both round alike, so the result is the same.
+fn interpolate(rise: i128, into: u64, span: u64) -> i128 {
+    let span = span.max(1);
+    let fast = (|| {
+        let product = i64::try_from(rise)
+            .ok()?
+            .checked_mul(i64::try_from(into).ok()?)?;
+        Some(product / i64::try_from(span).ok()?)
+    })();
+    match fast {
+        Some(q) => i128::from(q),
+        None => rise * i128::from(into) / i128::from(span),
     }
 }
 
@@ -204,6 +245,63 @@ mod tests {
         ]);
         assert_eq!(m.steps().len(), 1);
         assert_eq!(m.utc_ns(0) as i128, T0 - 10_000_000_000);
+    }
+
+    #[test]
+    fn the_cursor_and_the_64_bit_path_give_the_same_times() {
+        // Drift both ways, a clock set, and anchors 12 days apart (the 128-bit path).
+        let m = ClockModel::new(vec![
+            Anchor {
+                mono_us: 0,
+                utc_ns: 0,
+            },
+            Anchor {
+                mono_us: 10_000_000,
+                utc_ns: T0,
+            },
+            Anchor {
+                mono_us: 20_001_000,
+                utc_ns: T0 + 10_000_000_000,
+            },
+            Anchor {
+                mono_us: 29_999_000,
+                utc_ns: T0 + 20_000_000_000,
+            },
+            Anchor {
+                mono_us: 1 << 40,
+                utc_ns: T0 + (1i128 << 40) * 1000,
+            },
+        ]);
+        let slow = |mono_us: u64| {
+            let idx = m.anchors().partition_point(|a| a.mono_us <= mono_us);
+            let (Some(a), Some(b)) = (
+                idx.checked_sub(1).map(|i| m.anchors()[i]),
+                m.anchors().get(idx),
+            ) else {
+                return m.utc_ns(mono_us);
+            };
+            let span = i128::from(b.mono_us - a.mono_us);
+            let into = i128::from(mono_us - a.mono_us);
+            u64::try_from((a.utc_ns + (b.utc_ns - a.utc_ns) * into / span).max(0))
+                .unwrap_or(u64::MAX)
+        };
+        let mut cursor = 0;
+        let mut x = 12345u64;
+        for i in 0..20_000u64 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            // Mostly forward, sometimes back, now and then far away.
+            let t = match i % 100 {
+                0 => x >> 23,
+                1 => u64::MAX - (x % 1000),
+                _ => (i * 1_700 + x % 3_000).saturating_sub(1_500),
+            };
+            assert_eq!(m.utc_ns_near(t, &mut cursor), m.utc_ns(t), "t = {t}");
+            assert_eq!(m.utc_ns(t), slow(t), "t = {t}");
+        }
+        let mut stale = 99;
+        assert_eq!(m.utc_ns_near(15_000_000, &mut stale), m.utc_ns(15_000_000));
     }
 
     #[test]

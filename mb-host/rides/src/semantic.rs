@@ -252,8 +252,7 @@ impl Extractor {
             "MECU_State" => {
                 let label = |name: &str| {
                     msg.signals
-                        .iter()
-                        .find(|s| s.spec.name == name)
+                        .get(name)
                         .and_then(|s| s.label())
                         .unwrap_or("Unknown")
                 };

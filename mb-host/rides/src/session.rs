@@ -306,9 +306,10 @@ impl SplitChain {
             },
             SplitKind::BoxLog(_) | SplitKind::OrphanBoxLog => {
                 let clock = self.clock.clone();
+                let mut cursor = 0;
                 Box::new(open_box_split(split).map(move |item| match item {
                     LogItem::Record { offset, record } => {
-                        let time_ns = clock.utc_ns(record.t_us);
+                        let time_ns = clock.utc_ns_near(record.t_us, &mut cursor);
                         let rec = match record.kind {
                             RecordKind::Can(c) => Record::Can(can_from_log(&c)),
                             RecordKind::Dropped(d) => Record::Issue(Box::new(
