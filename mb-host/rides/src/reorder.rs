@@ -52,11 +52,15 @@ impl<T> Ord for Held<T> {
 ///
 /// Items that arrive in order (the vast majority) wait in a FIFO without being moved again; only
 /// the few that arrive earlier than the FIFO's tail go through a min-heap. Release takes the
-/// smaller head of the two once the window has passed.
+/// smaller head of the two once the window has passed. The heap orders small keys; the items
+/// themselves (records are over 100 bytes) wait in `slots`, so sifting moves only the keys.
 pub struct Reorder<I: Iterator> {
     inner: I,
     fifo: VecDeque<Held<I::Item>>,
-    heap: BinaryHeap<Reverse<Held<I::Item>>>,
+    heap: BinaryHeap<Reverse<Held<usize>>>,
+    /// Items of the heap, by the slot its keys name; `free` lists the empty slots.
+    slots: Vec<Option<I::Item>>,
+    free: Vec<usize>,
     window_ns: u64,
     max_len: usize,
     newest: u64,
@@ -80,6 +84,8 @@ where
             inner,
             fifo: VecDeque::new(),
             heap: BinaryHeap::new(),
+            slots: Vec::new(),
+            free: Vec::new(),
             window_ns,
             max_len: max_len.max(1),
             newest: 0,
@@ -122,12 +128,37 @@ where
     fn release(&mut self) -> Option<I::Item> {
         let (_, from_heap) = self.head()?;
         let held = if from_heap {
-            self.heap.pop().map(|Reverse(h)| h)
+            let Reverse(key) = self.heap.pop()?;
+            self.free.push(key.item);
+            let item = self.slots.get_mut(key.item)?.take()?;
+            Held {
+                time: key.time,
+                seq: key.seq,
+                item,
+            }
         } else {
-            self.fifo.pop_front()
-        }?;
+            self.fifo.pop_front()?
+        };
         self.released = Some(held.time);
         Some(held.item)
+    }
+
+    fn push_heap(&mut self, held: Held<I::Item>) {
+        let slot = match self.free.pop() {
+            Some(slot) => slot,
+            None => {
+                self.slots.push(None);
+                self.slots.len() - 1
+            }
+        };
+        if let Some(s) = self.slots.get_mut(slot) {
+            *s = Some(held.item);
+        }
+        self.heap.push(Reverse(Held {
+            time: held.time,
+            seq: held.seq,
+            item: slot,
+        }));
     }
 }
 
@@ -167,7 +198,7 @@ where
                         item,
                     };
                     match self.fifo.back() {
-                        Some(tail) if time < tail.time => self.heap.push(Reverse(held)),
+                        Some(tail) if time < tail.time => self.push_heap(held),
                         _ => self.fifo.push_back(held),
                     }
                 }
@@ -249,6 +280,28 @@ mod tests {
         assert_eq!(times, vec![10, 20, 20, 30, 35, 40]);
         assert_eq!(out[1].1, 2);
         assert_eq!(out[2].1, 3);
+    }
+
+    #[test]
+    fn many_inversions_come_out_as_a_stable_sort() {
+        // Jitter up to 50 around a rising time, ties included: the heap and its slots are
+        // used and reused heavily; within the window the result is a stable sort.
+        let mut x = 99u64;
+        let input: Vec<T> = (0..20_000u32)
+            .map(|i| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                T(u64::from(i) * 10 + x % 50, i)
+            })
+            .collect();
+        let mut expected = input.clone();
+        expected.sort_by_key(|t| t.0);
+        let mut r = Reorder::with_window(input.into_iter(), 100, 1000);
+        let out: Vec<_> = r.by_ref().collect();
+        assert_eq!(out, expected);
+        assert_eq!(r.late(), 0);
+        assert!(r.slots.len() < 100, "{} slots", r.slots.len());
     }
 
     #[test]
