@@ -120,6 +120,47 @@ pub fn f64_value(out: &mut Vec<u8>, v: f64) {
     }
 }
 
+/// Writes `k / 10^decimals` as a plain decimal (`45.01`, `3.0`), byte for byte what
+/// [`f64_value`] writes for the double nearest to it, without its shortest-digits search (the
+/// largest cost of a `/can/<Message>` message). That double is exactly `k as f64 / 10^decimals`
+/// (both operands exact, division correctly rounded), and a decimal of at most 15 significant
+/// digits is the shortest that round-trips. Returns false, writing nothing, outside the range
+/// where this holds: k == 0 (the double keeps a sign), |k| >= 10^15, or a value below 10^-4
+/// (which the float formatter writes with an exponent from 10^-6).
+pub fn scaled_decimal(out: &mut Vec<u8>, k: i64, decimals: u32) -> bool {
+    const MAX_DIGITS: u64 = 1_000_000_000_000_000;
+    if decimals > 9 {
+        return false;
+    }
+    let pow = 10u64.pow(decimals);
+    let mag = k.unsigned_abs();
+    if mag == 0 || mag >= MAX_DIGITS || mag * 10_000 < pow {
+        return false;
+    }
+    if k < 0 {
+        out.push(b'-');
+    }
+    out.extend_from_slice(itoa::Buffer::new().format(mag / pow).as_bytes());
+    out.push(b'.');
+    let mut frac = mag % pow;
+    if frac == 0 {
+        out.push(b'0');
+        return true;
+    }
+    let mut digits = decimals as usize;
+    while frac % 10 == 0 {
+        frac /= 10;
+        digits -= 1;
+    }
+    let mut buf = [b'0'; 9];
+    for slot in buf[..digits].iter_mut().rev() {
+        *slot = b'0' + (frac % 10) as u8;
+        frac /= 10;
+    }
+    out.extend_from_slice(&buf[..digits]);
+    true
+}
+
 /// True when `s` needs no escaping in a JSON string.
 #[inline]
 pub fn is_plain(s: &str) -> bool {
@@ -190,6 +231,63 @@ mod tests {
             string(&mut out, s);
             assert_eq!(out, serde_json::to_vec(s).unwrap(), "{s:?}");
         }
+    }
+
+    #[test]
+    fn scaled_decimals_write_what_the_float_formatter_writes() {
+        // A small LCG: many (k, decimals) pairs across the whole fast-path range, edges included.
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut fast = 0;
+        let mut cases: Vec<(i64, u32)> = Vec::new();
+        for d in 0..=10u32 {
+            for k in [
+                1i64,
+                -1,
+                9,
+                10,
+                99,
+                100,
+                101,
+                4501,
+                -4500,
+                999_999_999_999_999,
+                1_000_000_000_000_000,
+            ] {
+                cases.push((k, d));
+            }
+        }
+        for _ in 0..200_000 {
+            x = x
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let digits = (x >> 60) as u32; // 0..15 digits of magnitude
+            let k = ((x >> 8) % 10u64.pow(digits.max(1))) as i64;
+            let k = if x & 1 == 0 { k } else { -k };
+            cases.push((k, ((x >> 4) % 10) as u32));
+        }
+        for (k, d) in cases {
+            let mut out = Vec::new();
+            if scaled_decimal(&mut out, k, d) {
+                fast += 1;
+                let value = k as f64 / 10f64.powi(d as i32);
+                let mut want = Vec::new();
+                f64_value(&mut want, value);
+                assert_eq!(
+                    String::from_utf8_lossy(&out),
+                    String::from_utf8_lossy(&want),
+                    "k={k} decimals={d}"
+                );
+            } else {
+                assert!(out.is_empty());
+                assert!(
+                    k == 0
+                        || d > 9
+                        || k.unsigned_abs() >= 1_000_000_000_000_000
+                        || (k.unsigned_abs() as f64) < 10f64.powi(d as i32) * 1e-4
+                );
+            }
+        }
+        assert!(fast > 150_000, "the fast path took only {fast} cases");
     }
 
     #[test]

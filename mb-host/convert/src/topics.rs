@@ -456,7 +456,8 @@ pub fn round_to_scale(value: f64, scale: f64) -> f64 {
 /// encoded key and rounding factor (see [`scale_factor`]).
 pub struct CanLayout {
     keys: Vec<Vec<u8>>,
-    factors: Vec<Option<f64>>,
+    /// Per signal: rounding factor `10^decimals` and `decimals`, or None (no rounding).
+    scales: Vec<Option<(f64, u32)>>,
 }
 
 impl CanLayout {
@@ -467,19 +468,29 @@ impl CanLayout {
                 .iter()
                 .map(|s| json::key_bytes(s.name))
                 .collect(),
-            factors: spec.signals.iter().map(|s| scale_factor(s.scale)).collect(),
+            scales: spec
+                .signals
+                .iter()
+                .map(|s| scale_factor(s.scale).map(|f| (f, f.log10().round() as u32)))
+                .collect(),
         }
     }
 
     /// Writes a `/can/<Message>` message of this type: `{"Signal": value, ...}`, each value
-    /// rounded to its signal's resolution.
+    /// rounded to its signal's resolution (as [`round_to_scale`]).
     pub fn encode(&self, out: &mut Vec<u8>, msg: &mb_rides::decode::DecodedMessage) {
         let mut o = Obj::new(out);
         for (i, s) in msg.signals.iter().enumerate() {
-            match (self.keys.get(i), self.factors.get(i)) {
-                (Some(key), Some(&factor)) => {
-                    json::f64_value(o.raw_key(key), round_with(s.value, factor));
+            match (self.keys.get(i), self.scales.get(i)) {
+                (Some(key), Some(&Some((factor, decimals)))) => {
+                    let out = o.raw_key(key);
+                    // The rounded value is k / 10^decimals: written from k when it can be.
+                    let k = (s.value * factor).round();
+                    if !(k.abs() < 1e15 && json::scaled_decimal(out, k as i64, decimals)) {
+                        json::f64_value(out, round_with(s.value, Some(factor)));
+                    }
                 }
+                (Some(key), Some(None)) => json::f64_value(o.raw_key(key), s.value),
                 // A message of another type than the layout's: still correct, just slower.
                 _ => json::f64_value(
                     o.raw_key(&json::key_bytes(s.spec.name)),
