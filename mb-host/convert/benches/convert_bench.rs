@@ -12,7 +12,9 @@
 //!    timed alone.
 //! 4. For the breakdown, a third pass reads and decodes the input exactly as the conversion does
 //!    (records in log-time order, DBC decoding, semantic samples) without encoding or writing.
-//! 5. Peak RSS (VmHWM) after converting a quarter of the input and after the whole input: equal
+//! 5. For comparison (not the target, which is one core): the conversion once more with the
+//!    writer's zstd on its worker thread, as the CLI does by default on 2+ cores.
+//! 6. Peak RSS (VmHWM) after converting a quarter of the input and after the whole input: equal
 //!    figures show that memory does not grow with the input.
 //!
 //! Run: `cargo bench -p mb-convert --bench convert_bench` (`MB_BENCH_MB=200` for the full size).
@@ -46,6 +48,7 @@ struct Run {
     floor: Duration,
     floor_compressed: u64,
     decode: Duration,
+    with_worker: Duration,
     output_bytes: u64,
     level: i32,
 }
@@ -127,6 +130,16 @@ fn run(dir: &Path, mb: f64) -> Run {
     let decode = t.elapsed();
     std::hint::black_box(samples);
 
+    // Pass 4: the conversion with the zstd worker thread (two cores).
+    let worker_options = ConvertOptions {
+        compression_threads: Some(1),
+        ..options.clone()
+    };
+    let t = Instant::now();
+    let _ = convert_rides_tapped(&rides, &worker_options, &mut |_| {}, &mut |_| {})
+        .expect("convert with the worker");
+    let with_worker = t.elapsed();
+
     let _ = std::fs::remove_dir_all(&logs);
     let _ = std::fs::remove_file(&out);
     assert_eq!(summary.input_bytes, written.bytes);
@@ -140,6 +153,7 @@ fn run(dir: &Path, mb: f64) -> Run {
         floor,
         floor_compressed,
         decode,
+        with_worker,
         output_bytes,
         level,
     }
@@ -210,6 +224,11 @@ fn main() {
         "    the rest       {:>10.3} s   ({:.2} x floor; JSON encoding, records, indexes, CRCs, file writes)",
         rest,
         rest / floor
+    );
+    println!(
+        "  with the zstd worker thread (2 cores, the CLI default there): {:.3} s, {:.2} x floor",
+        full.with_worker.as_secs_f64(),
+        full.with_worker.as_secs_f64() / floor
     );
     let kb = |v: Option<u64>| {
         v.map_or("n/a".to_string(), |k| {
