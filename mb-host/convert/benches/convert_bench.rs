@@ -14,7 +14,8 @@
 //!    (records in log-time order, DBC decoding, semantic samples) without encoding or writing.
 //! 5. For comparison (not the target, which is one core): the conversion once more with the
 //!    writer's zstd on its worker thread, as the CLI does by default on 2+ cores.
-//! 6. Peak RSS (VmHWM) after converting a quarter of the input and after the whole input: equal
+//! 6. Peak RSS (VmHWM) after converting a quarter of the input and after the whole input (each
+//!    taken before the worker pass, which only the whole input gets): equal
 //!    figures show that memory does not grow with the input.
 //!
 //! Run: `cargo bench -p mb-convert --bench convert_bench` (`MB_BENCH_MB=200` for the full size).
@@ -48,12 +49,14 @@ struct Run {
     floor: Duration,
     floor_compressed: u64,
     decode: Duration,
-    with_worker: Duration,
+    with_worker: Option<Duration>,
+    /// VmHWM after the one-thread passes (before the worker pass).
+    hwm_kb: Option<u64>,
     output_bytes: u64,
     level: i32,
 }
 
-fn run(dir: &Path, mb: f64) -> Run {
+fn run(dir: &Path, mb: f64, worker_pass: bool) -> Run {
     let logs = dir.join(format!("logs-{mb}"));
     let _ = std::fs::remove_dir_all(&logs);
     // The synthetic ride writes ~14.1 kB of log per second: duration for the wanted size.
@@ -130,15 +133,20 @@ fn run(dir: &Path, mb: f64) -> Run {
     let decode = t.elapsed();
     std::hint::black_box(samples);
 
-    // Pass 4: the conversion with the zstd worker thread (two cores).
-    let worker_options = ConvertOptions {
-        compression_threads: Some(1),
-        ..options.clone()
-    };
-    let t = Instant::now();
-    let _ = convert_rides_tapped(&rides, &worker_options, &mut |_| {}, &mut |_| {})
-        .expect("convert with the worker");
-    let with_worker = t.elapsed();
+    let hwm_kb = vm_hwm_kb();
+
+    // Pass 4: the conversion with the zstd worker thread (two cores), after the peak RSS of the
+    // one-thread passes was taken.
+    let with_worker = worker_pass.then(|| {
+        let worker_options = ConvertOptions {
+            compression_threads: Some(1),
+            ..options.clone()
+        };
+        let t = Instant::now();
+        let _ = convert_rides_tapped(&rides, &worker_options, &mut |_| {}, &mut |_| {})
+            .expect("convert with the worker");
+        t.elapsed()
+    });
 
     let _ = std::fs::remove_dir_all(&logs);
     let _ = std::fs::remove_file(&out);
@@ -154,6 +162,7 @@ fn run(dir: &Path, mb: f64) -> Run {
         floor_compressed,
         decode,
         with_worker,
+        hwm_kb,
         output_bytes,
         level,
     }
@@ -168,10 +177,9 @@ fn main() {
     let dir = std::env::temp_dir().join(format!("mb-convert-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("bench dir");
 
-    let quarter = run(&dir, mb / 4.0);
-    let hwm_quarter = vm_hwm_kb();
-    let full = run(&dir, mb);
-    let hwm_full = vm_hwm_kb();
+    let quarter = run(&dir, mb / 4.0, false);
+    let full = run(&dir, mb, true);
+    let (hwm_quarter, hwm_full) = (quarter.hwm_kb, full.hwm_kb);
     let _ = std::fs::remove_dir_all(&dir);
 
     let secs = full.convert.as_secs_f64();
@@ -225,11 +233,13 @@ fn main() {
         rest,
         rest / floor
     );
-    println!(
-        "  with the zstd worker thread (2 cores, the CLI default there): {:.3} s, {:.2} x floor",
-        full.with_worker.as_secs_f64(),
-        full.with_worker.as_secs_f64() / floor
-    );
+    if let Some(with_worker) = full.with_worker {
+        println!(
+            "  with the zstd worker thread (2 cores, the CLI default there): {:.3} s, {:.2} x floor",
+            with_worker.as_secs_f64(),
+            with_worker.as_secs_f64() / floor
+        );
+    }
     let kb = |v: Option<u64>| {
         v.map_or("n/a".to_string(), |k| {
             format!("{:.1} MB", k as f64 / 1024.0)
