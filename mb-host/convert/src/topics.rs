@@ -366,18 +366,18 @@ pub fn can_message_schema(spec: &MessageSpec) -> (String, Value) {
 
 const CAN_RAW_FLAGS: [&str; 6] = ["extended", "rtr", "error", "fd", "brs", "esi"];
 
-/// `,"extended":false,"rtr":false,...` for every combination of the six flags (bit i = flag i).
+/// `"extended":false,"rtr":false,...` for every combination of the six flags (bit i = flag i).
 fn can_raw_flags() -> &'static [Vec<u8>] {
     static PIECES: std::sync::OnceLock<Vec<Vec<u8>>> = std::sync::OnceLock::new();
     PIECES.get_or_init(|| {
         (0..1usize << CAN_RAW_FLAGS.len())
             .map(|bits| {
-                let mut piece = Vec::new();
-                for (i, name) in CAN_RAW_FLAGS.iter().enumerate() {
-                    let value = bits & (1 << i) != 0;
-                    piece.extend_from_slice(format!(",\"{name}\":{value}").as_bytes());
-                }
-                piece
+                let pairs: Vec<String> = CAN_RAW_FLAGS
+                    .iter()
+                    .enumerate()
+                    .map(|(i, name)| format!("\"{name}\":{}", bits & (1 << i) != 0))
+                    .collect();
+                pairs.join(",").into_bytes()
             })
             .collect()
     })
@@ -407,7 +407,7 @@ pub fn encode_can_raw(out: &mut Vec<u8>, frame: &CanFrame) {
         .enumerate()
         .fold(0usize, |acc, (i, &f)| acc | (usize::from(f) << i));
     if let Some(piece) = can_raw_flags().get(bits) {
-        o.raw_pairs(&piece[1..]);
+        o.raw_pairs(piece);
     }
     o.u64("dlc", u64::from(frame.dlc()));
     // Base64 characters need no escaping.
@@ -426,11 +426,15 @@ pub fn encode_can_raw(out: &mut Vec<u8>, frame: &CanFrame) {
 /// The factor [`round_to_scale`] rounds with for a signal scale: `10^decimals` for scales
 /// between 0 and 1, None otherwise (no rounding).
 pub fn scale_factor(scale: f64) -> Option<f64> {
+    scale_decimals(scale).map(|d| 10f64.powi(d as i32))
+}
+
+/// The decimals a signal scale between 0 and 1 resolves (`0.01` -> 2), None otherwise.
+fn scale_decimals(scale: f64) -> Option<u32> {
     if !(scale.is_finite() && scale > 0.0 && scale < 1.0) {
         return None;
     }
-    let decimals = (-scale.log10()).ceil().clamp(0.0, 9.0) as i32;
-    Some(10f64.powi(decimals))
+    Some((-scale.log10()).ceil().clamp(0.0, 9.0) as u32)
 }
 
 /// Rounds with a factor from [`scale_factor`].
@@ -471,7 +475,7 @@ impl CanLayout {
             scales: spec
                 .signals
                 .iter()
-                .map(|s| scale_factor(s.scale).map(|f| (f, f.log10().round() as u32)))
+                .map(|s| scale_decimals(s.scale).map(|d| (10f64.powi(d as i32), d)))
                 .collect(),
         }
     }
@@ -484,9 +488,10 @@ impl CanLayout {
             match (self.keys.get(i), self.scales.get(i)) {
                 (Some(key), Some(&Some((factor, decimals)))) => {
                     let out = o.raw_key(key);
-                    // The rounded value is k / 10^decimals: written from k when it can be.
-                    let k = (s.value * factor).round();
-                    if !(k.abs() < 1e15 && json::scaled_decimal(out, k as i64, decimals)) {
+                    // The rounded value is k / 10^decimals: written from k when it can be
+                    // (`as` saturates, NaN becomes 0: scaled_decimal turns both down).
+                    let k = (s.value * factor).round() as i64;
+                    if !json::scaled_decimal(out, k, decimals) {
                         json::f64_value(out, round_with(s.value, Some(factor)));
                     }
                 }
