@@ -577,22 +577,20 @@ pub(crate) fn decode_record_at(
     pos: usize,
     base_t_us: u64,
 ) -> (Option<Result<Record, RecordError>>, Option<usize>) {
-    let type_code = payload.get(pos).copied().unwrap_or(0);
+    let (type_code, next) = record_span_at(payload, pos);
     let err = |kind| RecordError {
         payload_offset: pos.min(u16::MAX as usize) as u16,
         type_code,
         kind,
     };
-    let Some(hdr) = payload.get(pos..pos + RECORD_HEADER_LEN) else {
+    // The span ends within the payload, so header and body are there.
+    let (Some(hdr), Some(body)) = (
+        payload.get(pos..pos + RECORD_HEADER_LEN),
+        next.and_then(|end| payload.get(pos + RECORD_HEADER_LEN..end)),
+    ) else {
         return (Some(Err(err(RecordErrorKind::Truncated))), None);
     };
-    let body_len = usize::from(hdr[1]);
     let dt = i32::from_le_bytes([hdr[2], hdr[3], hdr[4], hdr[5]]);
-    let start = pos + RECORD_HEADER_LEN;
-    let Some(body) = payload.get(start..start + body_len) else {
-        return (Some(Err(err(RecordErrorKind::Truncated))), None);
-    };
-    let next = Some(start + body_len);
     let item = match RecordKind::decode_body(type_code, body) {
         Ok(None) => None,
         Ok(Some(kind)) => Some(match base_t_us.checked_add_signed(i64::from(dt)) {
@@ -605,7 +603,7 @@ pub(crate) fn decode_record_at(
 }
 
 /// Type byte of the record at `pos` and the offset of the next one (None when its header or
-/// body runs past the payload), without decoding its body: the walk of [`decode_record_at`].
+/// body runs past the payload), without decoding its body: the walk [`decode_record_at`] uses.
 pub(crate) fn record_span_at(payload: &[u8], pos: usize) -> (u8, Option<usize>) {
     let type_code = payload.get(pos).copied().unwrap_or(0);
     let next = payload
