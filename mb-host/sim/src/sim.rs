@@ -101,6 +101,7 @@ split_s = 1800
 can = accept id 0x111 every 500ms  # MECU_Velocity
 can = accept id 0x101 every 500ms  # TVA_Command
 can = accept id 0x102 every 500ms  # TPS_Position
+can = accept id 0x103 every 500ms  # TVA_Position
 can = accept id 0x110 every 500ms  # MECU_State
 can = accept id 0x120 every 500ms  # HMI_Command
 can = reject range 0x000-0x7FF
