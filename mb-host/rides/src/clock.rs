@@ -198,12 +198,19 @@ mod tests {
 
     const T0: i128 = 1_700_000_000_000_000_000;
 
+    /// A clock model from (mono_us, utc_ns) anchors.
+    fn model(anchors: &[(u64, i128)]) -> ClockModel {
+        ClockModel::new(
+            anchors
+                .iter()
+                .map(|&(mono_us, utc_ns)| Anchor { mono_us, utc_ns })
+                .collect(),
+        )
+    }
+
     #[test]
     fn single_anchor_is_slope_one() {
-        let m = ClockModel::new(vec![Anchor {
-            mono_us: 1_000_000,
-            utc_ns: T0,
-        }]);
+        let m = model(&[(1_000_000, T0)]);
         assert_eq!(m.utc_ns(1_000_000), T0 as u64);
         assert_eq!(m.utc_ns(3_500_000), (T0 + 2_500_000_000) as u64);
         assert_eq!(m.utc_ns(0), (T0 - 1_000_000_000) as u64);
@@ -212,16 +219,7 @@ mod tests {
     #[test]
     fn drift_is_interpolated_between_syncs() {
         // RTC says 100 s passed while the monotonic clock counted 100.01 s (100 ppm fast).
-        let m = ClockModel::new(vec![
-            Anchor {
-                mono_us: 0,
-                utc_ns: T0,
-            },
-            Anchor {
-                mono_us: 100_010_000,
-                utc_ns: T0 + 100_000_000_000,
-            },
-        ]);
+        let m = model(&[(0, T0), (100_010_000, T0 + 100_000_000_000)]);
         assert!(m.steps().is_empty());
         let mid = m.utc_ns(50_005_000) as i128 - T0;
         assert_eq!(mid, 50_000_000_000);
@@ -233,16 +231,7 @@ mod tests {
     #[test]
     fn a_clock_set_replaces_earlier_anchors() {
         // The box booted with an unset RTC (epoch 0); 10 s later the HMI set it.
-        let m = ClockModel::new(vec![
-            Anchor {
-                mono_us: 0,
-                utc_ns: 0,
-            },
-            Anchor {
-                mono_us: 10_000_000,
-                utc_ns: T0,
-            },
-        ]);
+        let m = model(&[(0, 0), (10_000_000, T0)]);
         assert_eq!(m.steps().len(), 1);
         assert_eq!(m.utc_ns(0) as i128, T0 - 10_000_000_000);
     }
@@ -250,27 +239,12 @@ mod tests {
     #[test]
     fn the_cursor_and_the_64_bit_path_give_the_same_times() {
         // Drift both ways, a clock set, and anchors 12 days apart (the 128-bit path).
-        let m = ClockModel::new(vec![
-            Anchor {
-                mono_us: 0,
-                utc_ns: 0,
-            },
-            Anchor {
-                mono_us: 10_000_000,
-                utc_ns: T0,
-            },
-            Anchor {
-                mono_us: 20_001_000,
-                utc_ns: T0 + 10_000_000_000,
-            },
-            Anchor {
-                mono_us: 29_999_000,
-                utc_ns: T0 + 20_000_000_000,
-            },
-            Anchor {
-                mono_us: 1 << 40,
-                utc_ns: T0 + (1i128 << 40) * 1000,
-            },
+        let m = model(&[
+            (0, 0),
+            (10_000_000, T0),
+            (20_001_000, T0 + 10_000_000_000),
+            (29_999_000, T0 + 20_000_000_000),
+            (1 << 40, T0 + (1i128 << 40) * 1000),
         ]);
         let slow = |mono_us: u64| {
             let idx = m.anchors().partition_point(|a| a.mono_us <= mono_us);
