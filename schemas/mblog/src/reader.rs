@@ -620,21 +620,32 @@ impl LogReader {
 }
 
 /// Read a whole byte slice, calling `on_event` for every event, in order.
-pub fn read_all(input: &[u8], mut on_event: impl FnMut(ReadEvent<'_>)) -> ReaderStats {
-    let mut reader = LogReader::new();
-    let mut rest = input;
-    loop {
-        while let Some(ev) = reader.next_event() {
-            on_event(ev);
-        }
-        if rest.is_empty() {
-            if reader.eof {
-                return *reader.stats();
+pub fn read_all(input: &[u8], on_event: impl FnMut(ReadEvent<'_>)) -> ReaderStats {
+    LogReader::new().read_slice(input, on_event)
+}
+
+impl LogReader {
+    /// Feed this reader (as configured, e.g. by [`LogReader::only_record_type`]) a whole byte
+    /// slice as the end of its input, calling `on_event` for every event, in order.
+    pub fn read_slice(
+        mut self,
+        input: &[u8],
+        mut on_event: impl FnMut(ReadEvent<'_>),
+    ) -> ReaderStats {
+        let mut rest = input;
+        loop {
+            while let Some(ev) = self.next_event() {
+                on_event(ev);
             }
-            reader.finish();
-            continue;
+            if rest.is_empty() {
+                if self.eof {
+                    return *self.stats();
+                }
+                self.finish();
+                continue;
+            }
+            let n = self.feed(rest);
+            rest = &rest[n..];
         }
-        let n = reader.feed(rest);
-        rest = &rest[n..];
     }
 }

@@ -32,27 +32,11 @@ fn read_only_type(input: &[u8], only: u8) -> (Vec<Record>, Vec<Issue>) {
     let mut reader = LogReader::new();
     reader.only_record_type(Some(only));
     let (mut records, mut issues) = (Vec::new(), Vec::new());
-    let mut rest = input;
-    let mut finished = false;
-    loop {
-        while let Some(ev) = reader.next_event() {
-            match ev {
-                ReadEvent::Record(r) => records.push(r),
-                ReadEvent::Issue(i) => issues.push(i),
-                _ => {}
-            }
-        }
-        if rest.is_empty() {
-            if finished {
-                break;
-            }
-            reader.finish();
-            finished = true;
-            continue;
-        }
-        let n = reader.feed(rest);
-        rest = &rest[n..];
-    }
+    reader.read_slice(input, |ev| match ev {
+        ReadEvent::Record(r) => records.push(r),
+        ReadEvent::Issue(i) => issues.push(i),
+        _ => {}
+    });
     (records, issues)
 }
 
