@@ -36,7 +36,7 @@
 //! * The TPS's raw channels A/B must agree with GripPosition within
 //!   [`TPS_CHANNEL_BOUND_PCT`] (the MECU's own plausibility check; else fail-safe ID 5).
 //!
-//! # Modules (SPEC.md section 3)
+//! # Modules (docs/design.md §3)
 //!
 //! * [`params`]: every vehicle and controller constant, with its source.
 //! * [`wheel_speed`]: Eq. 1, adaptive window, standstill, front cross-check, rear slip/lock.

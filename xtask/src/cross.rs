@@ -1,7 +1,7 @@
 //! `cargo xtask cross`: build the board binaries for the Cortex-M4F target with the `firmware`
 //! profile and check their flash and RAM use against the chip.
 //!
-//! Two ways to get a `core` for `thumbv7em-none-eabihf` (SPEC.md section 6):
+//! Two ways to get a `core` for `thumbv7em-none-eabihf` (docs/design.md §7):
 //! - rustup's precompiled target, when `rustup target add thumbv7em-none-eabihf` worked: plain
 //!   `cargo build --target thumbv7em-none-eabihf`;
 //! - otherwise Debian's toolchain (`rustc-web cargo-web rust-web-src lld`, under /usr/bin),

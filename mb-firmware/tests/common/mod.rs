@@ -533,7 +533,7 @@ pub fn template() -> FileHeader {
             injector_ref_pressure_kpa: 300,
             fuel_pressure_kpa: 300,
             fuel_density_15c_g_per_m3: 745_000,
-            // rusEFI's example dead times (SPEC.md section 8).
+            // rusEFI's example dead times (docs/design.md §8).
             dead_time: mb_log::DeadTimeTable::new(&[
                 mb_log::DeadTimePoint {
                     battery_mv: 6000,

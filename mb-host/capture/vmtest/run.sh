@@ -11,7 +11,7 @@
 #                                                 dispatch to) instead of building the whole
 #                                                 mb-host statically (minutes instead of ~20)
 #
-# The build machines' kernel has no vcan (SPEC.md section 7): the VM boots Debian's
+# The build machines' kernel has no vcan (docs/design.md §7): the VM boots Debian's
 # linux-image-amd64 kernel under plain TCG with an initramfs of busybox-static, the can,
 # can-raw, can-dev and vcan modules of that kernel package, and the statically linked
 # mb-host and mb-capture-vmtest binaries plus the sample logs. /init loads the modules,

@@ -222,7 +222,7 @@ pub fn default_toml() -> String {
 
 [injector]
 # Static mass flow at reference_delta_p_kpa, g/min. Choice for a 50 cc four-stroke scooter
-# injector (~54 cc/min of petrol). Plausibility (SPEC.md section 8): 2.11 l/100 km at 45 km/h
+# injector (~54 cc/min of petrol). Plausibility (docs/design.md §8): 2.11 l/100 km at 45 km/h
 # and ~7000 rpm is ~3.4 mg per cycle; at 40 g/min that is 5.1 ms open + ~0.86 ms dead time, i.e.
 # ~35 % duty of the 17.1 ms four-stroke cycle, leaving headroom for full load. A "2-3 g/min"
 # injector could not deliver 3.4 mg in a 17 ms cycle at all.

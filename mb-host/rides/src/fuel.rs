@@ -1,6 +1,6 @@
 //! Fuel per injection from the logged pulse width, and the inverse for the simulator.
 //!
-//! rusEFI's injector model (SPEC.md section 8):
+//! rusEFI's injector model (docs/design.md §8):
 //!
 //! ```text
 //! mass   = flow * (pulse_width - dead_time(V_batt)),   flow = static_flow * sqrt(dp / dp_ref)
@@ -226,7 +226,7 @@ mod tests {
         assert!(f.density_at(30.0) < 0.745);
     }
 
-    /// SPEC.md section 8: 2.11 l/100 km at ~45 km/h and ~7000 rpm is ~3.4 mg per cycle; the
+    /// docs/design.md §8: 2.11 l/100 km at ~45 km/h and ~7000 rpm is ~3.4 mg per cycle; the
     /// default injector must deliver that within a plausible share of the four-stroke cycle.
     #[test]
     fn default_injector_is_plausible_at_top_speed() {

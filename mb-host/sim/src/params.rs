@@ -1,7 +1,7 @@
 //! Every model parameter of the simulator, in one place, with its source.
 //!
 //! Sources: `(paper)` = the paper's table "List of simulation related properties" or its text;
-//! `(SPEC)` = /work/shared/SPEC.md (sections 5 and 8); `(vc-ecu)` = imported from
+//! `(design)` = docs/design.md (§6 and §8); `(vc-ecu)` = imported from
 //! `vc_ecu::params` (never duplicated here); `(choice)` = a documented modelling choice of this
 //! crate where no source gives a number. docs/simulation.md repeats this table.
 //!
@@ -85,7 +85,7 @@ impl Default for VehicleParams {
 
 /// The full-throttle wheel power P(v), kW, v in km/h, at MBT ignition (Eq. 5).
 ///
-/// The paper's dynamometer figure is lost; SPEC.md fixes its shape: rising while the
+/// The paper's dynamometer figure is lost; docs/design.md §6 gives its shape: rising while the
 /// centrifugal clutch engages (to ~15 km/h), then falling with speed (CVT losses, engine), peak
 /// within the ~2.5 kW of a modern 50 cc four-stroke. Piecewise polynomial, continuous at the
 /// peak:
@@ -106,7 +106,7 @@ impl Default for VehicleParams {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WheelPowerParams {
-    /// Peak wheel power, kW (choice, within SPEC's ~2.5 kW).
+    /// Peak wheel power, kW (choice, within the ~2.5 kW of docs/design.md §6).
     pub peak_kw: f64,
     /// Speed of the peak, where the clutch is fully engaged at full throttle, km/h (paper: 15).
     pub peak_kmh: f64,
@@ -134,14 +134,14 @@ impl Default for WheelPowerParams {
     }
 }
 
-/// Centrifugal clutch and variator (choices; SPEC: ~7000 rpm at 45 km/h, clutch engaged by
+/// Centrifugal clutch and variator (choices; design §6: ~7000 rpm at 45 km/h, clutch engaged by
 /// ~15 km/h at full throttle).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CvtParams {
     /// Engine speed per km/h in the lowest ratio, rpm/(km/h) (choice: 7000 rpm at 15 km/h).
     pub low_rpm_per_kmh: f64,
-    /// Engine speed per km/h in the top ratio, rpm/(km/h) (SPEC: 7000 rpm at 45 km/h).
+    /// Engine speed per km/h in the top ratio, rpm/(km/h) (design §6: 7000 rpm at 45 km/h).
     pub top_rpm_per_kmh: f64,
     /// Variator shift speed with the throttle closed, rpm (choice).
     pub shift_rpm_closed: f64,
@@ -186,14 +186,14 @@ pub struct EngineParams {
     /// Volumetric efficiency table: engine speed, rpm (choice, typical small 2-valve engine).
     pub ve_rpm: Vec<f64>,
     /// Volumetric efficiency at each `ve_rpm` (choice; gives ~3.5 mg fuel per cycle at full
-    /// throttle and 7000 rpm, SPEC's plausibility figure is 3.4 mg).
+    /// throttle and 7000 rpm, the plausibility figure of design §8 is 3.4 mg).
     pub ve: Vec<f64>,
-    /// Stoichiometric air/fuel ratio, lambda = 1 (SPEC: 14.7).
+    /// Stoichiometric air/fuel ratio, lambda = 1 (design §6: 14.7).
     pub afr_stoich: f64,
     /// Idle speed, rpm (choice).
     pub idle_rpm: f64,
     /// Friction mean effective pressure FMEP = c0 + c1 * n/1000, bar (choice; with
-    /// `pumping_bar` gives the SPEC's 2-3 bar motoring MEP at 7000 rpm).
+    /// `pumping_bar` gives the 2-3 bar motoring MEP of design §6 at 7000 rpm).
     pub fmep_bar: [f64; 2],
     /// Pumping MEP at a fully closed throttle, bar; scales with (1 - air fraction) (choice).
     pub pumping_bar: f64,
@@ -243,7 +243,7 @@ pub struct IgnitionParams {
     /// "the optimum range"; the spark model charges both modes for their distance from MBT.
     pub mbt_advance_deg: Vec<f64>,
     /// Cook-Powell quadratic spark efficiency: torque factor = 1 - k * (deg from MBT)^2
-    /// (SPEC section 8: ~0.5/2/7-8/15-19 % loss at 5/10/20/30 deg -> k = 2e-4 per deg^2).
+    /// (design §8: ~0.5/2/7-8/15-19 % loss at 5/10/20/30 deg -> k = 2e-4 per deg^2).
     pub spark_loss_per_deg2: f64,
     /// Speed limit the original EC enforces on its TSS speed, km/h (vc-ecu `V_MAX_KMH` by
     /// default; kept here so a study can move it).

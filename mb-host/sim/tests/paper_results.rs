@@ -1,4 +1,4 @@
-//! The paper's results (SPEC.md section 5, issue 4), computed from simulated runs of the real
+//! The paper's results (docs/design.md §6), computed from simulated runs of the real
 //! vc-ecu code in closed loop. Paper figures are targets; every number here comes out of a run.
 //! docs/simulation.md puts the figures next to the paper's and discusses where they differ.
 

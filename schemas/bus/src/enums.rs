@@ -229,7 +229,7 @@ bus_enum! {
 }
 
 bus_enum! {
-    /// Fail-safe error IDs of SPEC.md section 3 (bit `id - 1` of `MECU_State.ActiveErrors`).
+    /// Fail-safe error IDs of docs/design.md §3.7 (bit `id - 1` of `MECU_State.ActiveErrors`).
     ErrorId {
         TpsCalibrationRequired = 1,
         TvaCalibrationRequired = 2,
@@ -241,7 +241,7 @@ bus_enum! {
 }
 
 impl ErrorId {
-    /// Fail-safe class of this error (SPEC.md section 3 table).
+    /// Fail-safe class of this error (docs/design.md §3.7 table).
     pub const fn class(self) -> FailSafeClass {
         match self {
             ErrorId::TpsCalibrationRequired | ErrorId::TvaCalibrationRequired => {

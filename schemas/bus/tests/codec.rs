@@ -265,7 +265,7 @@ fn known_encoding() {
 
 #[test]
 fn active_errors_and_fail_safe_classes() {
-    // SPEC.md section 3 table: (ID, class).
+    // docs/design.md §3.7 table: (ID, class).
     let table = [(1, 1), (2, 1), (3, 2), (4, 3), (5, 3), (6, 4)];
     for (id, class) in table {
         let e = ErrorId::from_raw(id).unwrap();

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Build the Cortex-M4 cost bench and run it under QEMU (mps2-an386, -icount shift=0).
-# Needs the Debian toolchain of SPEC.md section 6 (rustc-web, rust-web-src, lld) and
+# Needs the Debian toolchain of docs/design.md §7 (rustc-web, rust-web-src, lld) and
 # qemu-system-arm; plain rustup with the thumbv7em target works too.
 set -euo pipefail
 cd "$(dirname "$0")"

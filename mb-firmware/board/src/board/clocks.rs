@@ -27,7 +27,7 @@ pub fn config() -> Config {
     });
     config.rcc.sys = Sysclk::PLL1_R;
     config.rcc.boost = true;
-    // SPEC.md section 8: embassy-stm32 0.6 does not pick the FDCAN kernel clock by itself.
+    // docs/design.md §8: embassy-stm32 0.6 does not pick the FDCAN kernel clock by itself.
     config.rcc.mux.fdcansel = mux::Fdcansel::PLL1_Q;
     // UTC survives power cuts: RTC on the LSE crystal, backed by the coin cell on VBAT.
     config.rcc.ls = LsConfig::default_lse();

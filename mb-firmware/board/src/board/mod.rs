@@ -29,7 +29,7 @@ use mb_firmware::imu::{AxisMap, Icm42688};
 use mb_log::{Calibration, DeadTimePoint, DeadTimeTable, FileHeader, FirmwareVersion};
 use panic_halt as _;
 
-/// Bus bit rate (SPEC.md section 2; the DBC documents the same).
+/// Bus bit rate (docs/design.md §2; the DBC documents the same).
 const CAN_BITRATE: u32 = 500_000;
 /// ICM-42688-P SPI clock (the part takes up to 24 MHz).
 const IMU_SPI_HZ: u32 = 10_000_000;
@@ -85,7 +85,7 @@ fn device_id() -> u64 {
 
 /// What the box knows about the engine, written into every file header. The host can
 /// override it (mb-host calibration file); these are the documented starting values: a small
-/// port injector (0.75 g/s at 300 kPa) and rusEFI's example dead times (SPEC.md section 8).
+/// port injector (0.75 g/s at 300 kPa) and rusEFI's example dead times (docs/design.md §8).
 fn calibration() -> Calibration {
     let dead_time = DeadTimeTable::new(&[
         DeadTimePoint {

@@ -14,7 +14,7 @@ use embassy_stm32::wdg::IndependentWatchdog;
 use embassy_stm32::{bind_interrupts, peripherals};
 use panic_halt as _;
 
-/// Bus bit rate (SPEC.md section 2; the DBC documents the same).
+/// Bus bit rate (docs/design.md §2; the DBC documents the same).
 const CAN_BITRATE: u32 = 500_000;
 /// Five missed 20 ms cycles reset the MCU.
 const WATCHDOG_TIMEOUT_US: u32 = 100_000;
