@@ -1,6 +1,6 @@
 //! A scripted closed-loop reference run whose digest identifies the exact outputs: the same
-//! build of this crate must give the same digest on the host and on the Cortex-M4F (issue 9
-//! runs it under QEMU and compares with the host, bit for bit).
+//! build of this crate must give the same digest on the host and on the Cortex-M4F
+//! (`xtask/qemu-tests` runs it under QEMU and compares with the host, bit for bit).
 //!
 //! The script: start-up, full grip to the limit, part grip, cruise set and released, a TPS
 //! channel mismatch (fail-safe class 3) and its recovery, and a coast to standstill. The plant

@@ -40,7 +40,7 @@
 //! Closed loop in `mb-sim` (road set, seed 1): S1 overshoot 0.15 km/h, at most 0.29 km/h at
 //! any step-test step above 11 km/h, S2 overshoot 0.56 km/h. Without the linearisation the
 //! same gains overshoot 0.6 km/h in S1 and 0.85 km/h at the full-grip step; the crate README
-//! has the table of every reading that was measured.
+//! compares the alternatives measured in closed loop.
 //!
 //! Determinism: only +, -, *, / and comparisons on f32, never fused (Rust does not contract
 //! `a * b + c` into an FMA unless `mul_add` is written), so host and Cortex-M4F agree bit for

@@ -56,7 +56,7 @@ pub struct SimConfig {
     pub pi_set: PiParamSet,
     /// Time-series sample period, us (0: no samples).
     pub sample_period_us: u64,
-    /// Keep the controller's input/output sequence (issue 9 equivalence check).
+    /// Keep the controller's input/output sequence (host-vs-target equivalence check).
     pub trace: bool,
     /// UTC of monotonic 0, s since the Unix epoch.
     pub rtc_epoch_s: u64,
