@@ -147,8 +147,8 @@ fetch_kernel() {
         dpkg-deb -x "$KDIR"/linux-image-*.deb "$KDIR/root"
         rm -f "$KDIR"/linux-image-*.deb
     fi
-    VMLINUZ="$(ls "$KDIR"/root/boot/vmlinuz-* | head -n1)"
-    MODROOT="$(ls -d "$KDIR"/root/lib/modules/* | head -n1)"
+    VMLINUZ="$(ls "$KDIR/root/boot/"vmlinuz-* | head -n1)"
+    MODROOT="$(ls -d "$KDIR/root/lib/modules/"* | head -n1)"
     log "kernel $(basename "$VMLINUZ")"
 }
 
