@@ -130,12 +130,126 @@ struct Tx {
     heartbeat_schedule: Schedule,
 }
 
+/// The control loop's own timing, kept across steps.
+#[derive(Clone, Debug, Default)]
+struct LoopClock {
+    /// Time of the first call into the MECU (frame, edge or step): the start of the start-up
+    /// grace period and of every receive timeout.
+    boot_us: Option<u64>,
+    last_step_us: Option<u64>,
+    /// The last step saw time run forwards and a finite speed ([`Mecu::watchdog_may_be_fed`]).
+    healthy: bool,
+}
+
+impl LoopClock {
+    fn boot(&mut self, now_us: u64) -> u64 {
+        *self.boot_us.get_or_insert(now_us)
+    }
+
+    fn start_step(&mut self, now_us: u64) -> StepTime {
+        let boot_us = self.boot(now_us);
+        let time_ok = self.last_step_us.is_none_or(|last| now_us >= last);
+        self.last_step_us = Some(now_us);
+        StepTime {
+            now_us,
+            boot_us,
+            time_ok,
+            after_grace: now_us.saturating_sub(boot_us) > STARTUP_GRACE_US,
+        }
+    }
+}
+
+/// The MECU's own plausibility monitors of the TPS and the TVA, kept across steps.
+#[derive(Clone, Debug, Default)]
+struct Monitors {
+    /// Since when the TPS's raw channels disagree (part of fail-safe ID 5).
+    tps_mismatch_since: Option<u64>,
+    /// Since when the TVA's position is off the last command (part of fail-safe ID 6).
+    tva_off_since: Option<u64>,
+    /// The throttle position commanded by the last step, %.
+    last_throttle_pct: f32,
+}
+
+/// The HMI's cruise buttons, kept across frames: a button acts on its press, the transition
+/// of `HMI_Command.CruiseRequest` from `None`.
+#[derive(Clone, Debug)]
+struct CruiseButtons {
+    /// A press not yet handed to cruise control (taken by the next step).
+    pending: Option<CruiseButton>,
+    /// The request in the last HMI_Command.
+    last_request: CruiseRequest,
+}
+
+/// When this step runs.
+#[derive(Clone, Copy, Debug)]
+struct StepTime {
+    now_us: u64,
+    boot_us: u64,
+    /// Time did not run backwards since the last step.
+    time_ok: bool,
+    /// The start-up grace period is over.
+    after_grace: bool,
+}
+
+/// The received messages that are current in this step (`None`: never received, timed out or
+/// faulted).
+#[derive(Clone, Copy, Debug)]
+struct Received {
+    tps: Option<TpsPosition>,
+    tps_heartbeat: Option<TpsHeartbeat>,
+    tva: Option<TvaPosition>,
+    tva_heartbeat: Option<TvaHeartbeat>,
+    hmi: Option<HmiCommand>,
+    hmi_heartbeat: Option<HmiHeartbeat>,
+}
+
+/// What the TPS checks found in this step.
+#[derive(Clone, Copy, Debug)]
+struct TpsCheck {
+    /// Fail-safe ID 5.
+    error: bool,
+    /// No error and status `Ok`: the grip position may be used.
+    valid: bool,
+    /// Grip position, % (0 unless `valid`).
+    grip_pct: f32,
+}
+
+/// What the checks of all inputs found in this step.
+#[derive(Clone, Copy, Debug)]
+struct Checked {
+    /// The fail-safe causes present now.
+    causes: Causes,
+    tps_valid: bool,
+    grip_pct: f32,
+}
+
+/// What the controller decided in this step.
+#[derive(Clone, Copy, Debug)]
+struct Control {
+    mode: DrivingMode,
+    /// TVA_Command position, 0..100 %.
+    throttle_pct: f32,
+    tva_request: TvaRequest,
+    /// Set velocity tracked, km/h (0 when VC is not running).
+    v_set_kmh: f32,
+    pi: PiStep,
+}
+
+/// The TSS selector and the ignition relay in this step.
+#[derive(Clone, Copy, Debug)]
+struct Switches {
+    tss_source: TssSource,
+    /// PWM frequency of the emulated TSS, Hz (0 while the original TSS is selected).
+    tss_emulated_hz: f32,
+    /// The TSS frequency the engine controller sees (MECU_State): emulated or measured.
+    tss_frequency_hz: f32,
+    ignition_relay: IgnitionRelay,
+}
+
 /// The main ECU logic. See the crate documentation for the calling convention.
 #[derive(Clone, Debug)]
 pub struct Mecu {
-    boot_us: Option<u64>,
-    last_step_us: Option<u64>,
-    loop_healthy: bool,
+    clock: LoopClock,
     wheels: WheelSpeed,
     pi: VelocityController,
     cruise: Cruise,
@@ -143,11 +257,8 @@ pub struct Mecu {
     failsafe: FailSafe,
     rx: Rx,
     tx: Tx,
-    pending_cruise: Option<CruiseButton>,
-    last_cruise_request: CruiseRequest,
-    last_throttle_pct: f32,
-    tva_off_since: Option<u64>,
-    tps_mismatch_since: Option<u64>,
+    buttons: CruiseButtons,
+    monitors: Monitors,
 }
 
 impl Default for Mecu {
@@ -162,9 +273,7 @@ impl Mecu {
         let mut pi = VelocityController::new(config.param_set);
         pi.set_gate(config.gate);
         Self {
-            boot_us: None,
-            last_step_us: None,
-            loop_healthy: false,
+            clock: LoopClock::default(),
             wheels: WheelSpeed::new(),
             pi,
             cruise: Cruise::new(),
@@ -178,16 +287,12 @@ impl Mecu {
                 heartbeat: AliveCounter::new(),
                 heartbeat_schedule: Schedule::every(cycle_time_us::<MecuHeartbeat>()),
             },
-            pending_cruise: None,
-            last_cruise_request: CruiseRequest::None,
-            last_throttle_pct: 0.0,
-            tva_off_since: None,
-            tps_mismatch_since: None,
+            buttons: CruiseButtons {
+                pending: None,
+                last_request: CruiseRequest::None,
+            },
+            monitors: Monitors::default(),
         }
-    }
-
-    fn boot(&mut self, now_us: u64) -> u64 {
-        *self.boot_us.get_or_insert(now_us)
     }
 
     /// Switch the PI parameter set at run time.
@@ -203,13 +308,13 @@ impl Mecu {
     /// A captured edge of a speed sensor: `capture_ticks` is the 32-bit, 1 MHz capture
     /// counter value, `now_us` the monotonic time.
     pub fn on_wheel_edge(&mut self, now_us: u64, input: SpeedInput, capture_ticks: u32) {
-        self.boot(now_us);
+        self.clock.boot(now_us);
         self.wheels.on_edge(now_us, input, capture_ticks);
     }
 
     /// A received CAN frame (11-bit id, payload of DLC bytes).
     pub fn on_frame(&mut self, now_us: u64, id: u16, data: &[u8]) -> RxOutcome {
-        self.boot(now_us);
+        self.clock.boot(now_us);
         let rx = &mut self.rx;
         let result = match id {
             TpsPosition::ID => rx.tps_position.on_frame(now_us, data).map(drop),
@@ -231,15 +336,16 @@ impl Mecu {
 
     fn on_hmi_command(&mut self, cmd: &HmiCommand) {
         // Buttons are edge-triggered: act on the transition from None.
-        if self.last_cruise_request == CruiseRequest::None {
-            self.pending_cruise = match cmd.cruise_request {
-                CruiseRequest::None => self.pending_cruise,
+        let buttons = &mut self.buttons;
+        if buttons.last_request == CruiseRequest::None {
+            buttons.pending = match cmd.cruise_request {
+                CruiseRequest::None => buttons.pending,
                 CruiseRequest::Set => Some(CruiseButton::Set),
                 CruiseRequest::Resume => Some(CruiseButton::Resume),
                 CruiseRequest::Cancel => Some(CruiseButton::Cancel),
             };
         }
-        self.last_cruise_request = cmd.cruise_request;
+        buttons.last_request = cmd.cruise_request;
         match cmd.driving_mode_request {
             DrivingModeRequest::None => {}
             DrivingModeRequest::Original => self.mode.request(DrivingMode::Original),
@@ -247,103 +353,174 @@ impl Mecu {
         }
     }
 
-    /// One 20 ms control step at `now_us`.
+    /// One 20 ms control step at `now_us`: read the inputs, check them, update the fail-safe
+    /// state, control the throttle, set the TSS selector and the relay, build the frames.
     pub fn step(&mut self, now_us: u64, inputs: &Inputs) -> Outputs {
-        let boot = self.boot(now_us);
-        let time_ok = self.last_step_us.is_none_or(|last| now_us >= last);
-        let after_grace = now_us.saturating_sub(boot) > STARTUP_GRACE_US;
-        self.last_step_us = Some(now_us);
-
+        let time = self.clock.start_step(now_us);
         let speed = self.wheels.evaluate(now_us);
-        let tps = self.rx.tps_position.fresh(now_us, boot);
-        let tps_hb = self.rx.tps_heartbeat.fresh(now_us, boot);
-        let tva = self.rx.tva_position.fresh(now_us, boot);
-        let tva_hb = self.rx.tva_heartbeat.fresh(now_us, boot);
-        let hmi = self.rx.hmi_command.fresh(now_us, boot);
-        let hmi_hb = self.rx.hmi_heartbeat.fresh(now_us, boot);
+        let rx = self.read_received(&time);
+        let checked = self.check_inputs(&time, &rx, &speed);
+        self.failsafe.update(now_us, &checked.causes);
+        let mode = self.select_driving_mode(&speed, &checked);
+        let control = self.control(&time, inputs, &rx, &speed, &checked, mode);
+        let switches = self.switches(&speed);
+        let frames = self.frames(&time, &control, &switches, &speed);
+        self.clock.healthy = time.time_ok && speed.v_kmh.is_finite();
+        Outputs {
+            frames,
+            throttle_pct: control.throttle_pct,
+            tva_request: control.tva_request,
+            ignition_relay: switches.ignition_relay,
+            tss_source: switches.tss_source,
+            tss_emulated_hz: switches.tss_emulated_hz,
+            class4_latched: self.failsafe.class4_latched(),
+            status: Status {
+                mode,
+                class: self.failsafe.class(),
+                active_errors: self.failsafe.active(),
+                cruise: self.cruise.state(),
+                speed,
+                grip_pct: checked.grip_pct,
+                v_set_kmh: control.v_set_kmh,
+                pi: control.pi,
+            },
+        }
+    }
 
-        // TPS: own status, plausibility of the raw channels, node state.
-        let tps_status_bad = tps.is_some_and(|t| match t.status {
+    /// The received messages that are current now.
+    fn read_received(&self, time: &StepTime) -> Received {
+        let (now, boot) = (time.now_us, time.boot_us);
+        Received {
+            tps: self.rx.tps_position.fresh(now, boot),
+            tps_heartbeat: self.rx.tps_heartbeat.fresh(now, boot),
+            tva: self.rx.tva_position.fresh(now, boot),
+            tva_heartbeat: self.rx.tva_heartbeat.fresh(now, boot),
+            hmi: self.rx.hmi_command.fresh(now, boot),
+            hmi_heartbeat: self.rx.hmi_heartbeat.fresh(now, boot),
+        }
+    }
+
+    /// The fail-safe causes present now, from the checks of every input.
+    fn check_inputs(&mut self, time: &StepTime, rx: &Received, speed: &SpeedEstimate) -> Checked {
+        let tps = self.check_tps(time, rx);
+        let tva_error = self.check_tva(time, rx);
+        let hmi_can_error = self.rx.hmi_command.in_error(time.now_us, time.boot_us)
+            || self.rx.hmi_heartbeat.in_error(time.now_us, time.boot_us)
+            || rx.hmi_heartbeat.is_some_and(|h| node_failed(h.node_state));
+        let causes = Causes {
+            tps_calibration_required: rx.tps.is_some_and(|t| t.calibration_required)
+                || rx
+                    .tps_heartbeat
+                    .is_some_and(|h| h.node_state == NodeState::Calibration),
+            tva_calibration_required: rx.tva.is_some_and(|t| t.calibration_required)
+                || rx
+                    .tva_heartbeat
+                    .is_some_and(|h| h.node_state == NodeState::Calibration),
+            hmi_can_error,
+            wss_inaccuracy: speed.wss_inaccurate,
+            tps_error: tps.error,
+            tva_error,
+            grip_at_rest: tps.valid && grip_at_rest(tps.grip_pct),
+        };
+        Checked {
+            causes,
+            tps_valid: tps.valid,
+            grip_pct: tps.grip_pct,
+        }
+    }
+
+    /// The TPS: its own status, the plausibility of its raw channels, its node state.
+    fn check_tps(&mut self, time: &StepTime, rx: &Received) -> TpsCheck {
+        let (now, boot) = (time.now_us, time.boot_us);
+        let status_bad = rx.tps.is_some_and(|t| match t.status {
             TpsStatus::Ok => false,
-            TpsStatus::Init => after_grace,
+            TpsStatus::Init => time.after_grace,
             _ => true,
         });
-        let mismatch = tps.is_some_and(|t| {
+        let mismatch = rx.tps.is_some_and(|t| {
             let mean = 0.5 * (t.channel_a_pct + t.channel_b_pct);
             (t.channel_a_pct - t.channel_b_pct).abs() > TPS_CHANNEL_BOUND_PCT
                 || (t.grip_position_pct - mean).abs() > TPS_CHANNEL_BOUND_PCT
         });
-        let tps_implausible =
-            held_for(&mut self.tps_mismatch_since, mismatch, now_us) >= TPS_CHANNEL_TIME_US;
-        let tps_error = self.rx.tps_position.in_error(now_us, boot)
-            || self.rx.tps_heartbeat.in_error(now_us, boot)
-            || tps_status_bad
-            || tps_implausible
-            || tps_hb.is_some_and(|h| node_failed(h.node_state));
+        let implausible =
+            held_for(&mut self.monitors.tps_mismatch_since, mismatch, now) >= TPS_CHANNEL_TIME_US;
+        let error = self.rx.tps_position.in_error(now, boot)
+            || self.rx.tps_heartbeat.in_error(now, boot)
+            || status_bad
+            || implausible
+            || rx.tps_heartbeat.is_some_and(|h| node_failed(h.node_state));
         // GripPosition is valid only with Status Ok (DBC); Init during start-up reads 0.
-        let tps_valid = !tps_error && tps.is_some_and(|t| t.status == TpsStatus::Ok);
-        let grip_pct = match tps {
-            Some(t) if tps_valid => t.grip_position_pct.clamp(0.0, 100.0),
+        let valid = !error && rx.tps.is_some_and(|t| t.status == TpsStatus::Ok);
+        let grip_pct = match rx.tps {
+            Some(t) if valid => t.grip_position_pct.clamp(0.0, 100.0),
             _ => 0.0,
         };
+        TpsCheck {
+            error,
+            valid,
+            grip_pct,
+        }
+    }
 
-        // TVA: own error code and status, node state, tracking of the last command.
-        let tracking_off = tva.is_some_and(|t| {
+    /// The TVA (fail-safe ID 6): its own error code and status, its node state, and whether
+    /// it tracks the last command.
+    fn check_tva(&mut self, time: &StepTime, rx: &Received) -> bool {
+        let (now, boot) = (time.now_us, time.boot_us);
+        let tracking_off = rx.tva.is_some_and(|t| {
             t.status != scooter_bus::TvaStatus::Calibrating
-                && (t.position_pct - self.last_throttle_pct).abs() > TVA_TRACKING_BAND_PCT
+                && (t.position_pct - self.monitors.last_throttle_pct).abs() > TVA_TRACKING_BAND_PCT
         });
-        let tva_not_tracking =
-            held_for(&mut self.tva_off_since, tracking_off, now_us) >= TVA_TRACKING_TIME_US;
-        let tva_error = self.rx.tva_position.in_error(now_us, boot)
-            || self.rx.tva_heartbeat.in_error(now_us, boot)
-            || tva.is_some_and(|t| {
+        let not_tracking =
+            held_for(&mut self.monitors.tva_off_since, tracking_off, now) >= TVA_TRACKING_TIME_US;
+        self.rx.tva_position.in_error(now, boot)
+            || self.rx.tva_heartbeat.in_error(now, boot)
+            || rx.tva.is_some_and(|t| {
                 t.error != TvaError::None || t.status == scooter_bus::TvaStatus::Error
             })
-            || tva_not_tracking
-            || tva_hb.is_some_and(|h| node_failed(h.node_state));
+            || not_tracking
+            || rx.tva_heartbeat.is_some_and(|h| node_failed(h.node_state))
+    }
 
-        let hmi_can_error = self.rx.hmi_command.in_error(now_us, boot)
-            || self.rx.hmi_heartbeat.in_error(now_us, boot)
-            || hmi_hb.is_some_and(|h| node_failed(h.node_state));
-
-        let causes = Causes {
-            tps_calibration_required: tps.is_some_and(|t| t.calibration_required)
-                || tps_hb.is_some_and(|h| h.node_state == NodeState::Calibration),
-            tva_calibration_required: tva.is_some_and(|t| t.calibration_required)
-                || tva_hb.is_some_and(|h| h.node_state == NodeState::Calibration),
-            hmi_can_error,
-            wss_inaccuracy: speed.wss_inaccurate,
-            tps_error,
-            tva_error,
-            grip_at_rest: tps_valid && grip_at_rest(grip_pct),
-        };
-        self.failsafe.update(now_us, &causes);
-
-        // Driving mode: changes only at standstill with the grip at rest.
-        if self.mode.update(speed.standstill, causes.grip_at_rest) {
+    /// Driving mode: changes only at standstill with the grip at rest.
+    fn select_driving_mode(&mut self, speed: &SpeedEstimate, checked: &Checked) -> DrivingMode {
+        if self
+            .mode
+            .update(speed.standstill, checked.causes.grip_at_rest)
+        {
             self.pi.reset();
         }
-        let mode = self.mode.active();
+        self.mode.active()
+    }
 
-        // Set velocity and throttle.
-        let throttle_allowed = self.failsafe.throttle_allowed() && tps_valid;
-        let brake = inputs.brake_switch || hmi.is_some_and(|h| h.brake_active);
+    /// Set velocity (grip or cruise) and throttle: the PI controller in velocity control, the
+    /// grip in original mode, closed when the fail-safe state forbids throttle.
+    fn control(
+        &mut self,
+        time: &StepTime,
+        inputs: &Inputs,
+        rx: &Received,
+        speed: &SpeedEstimate,
+        checked: &Checked,
+        mode: DrivingMode,
+    ) -> Control {
+        let throttle_allowed = self.failsafe.throttle_allowed() && checked.tps_valid;
+        let brake = inputs.brake_switch || rx.hmi.is_some_and(|h| h.brake_active);
         let grip_set = if throttle_allowed {
-            set_velocity_kmh(grip_pct)
+            set_velocity_kmh(checked.grip_pct)
         } else {
             0.0
         };
         let cruise_inputs = CruiseInputs {
             v_sc_kmh: speed.v_kmh,
             grip_set_kmh: grip_set,
-            grip_at_rest: causes.grip_at_rest,
+            grip_at_rest: checked.causes.grip_at_rest,
             brake,
             allowed: mode == DrivingMode::VelocityControl
                 && self.failsafe.cruise_allowed()
-                && hmi.is_some(),
+                && rx.hmi.is_some(),
         };
-        let button = self.pending_cruise.take();
-        let cruise_set = self.cruise.update(now_us, button, &cruise_inputs);
+        let button = self.buttons.pending.take();
+        let cruise_set = self.cruise.update(time.now_us, button, &cruise_inputs);
 
         let (throttle_pct, v_set_kmh, pi) = match mode {
             _ if !throttle_allowed || !self.failsafe.ignition_enabled() => {
@@ -352,7 +529,7 @@ impl Mecu {
             }
             DrivingMode::Original => {
                 self.pi.reset();
-                (grip_pct, 0.0, PiStep::default())
+                (checked.grip_pct, 0.0, PiStep::default())
             }
             DrivingMode::VelocityControl => {
                 let step = self.pi.step(cruise_set, speed.v_kmh);
@@ -364,14 +541,24 @@ impl Mecu {
         } else {
             0.0
         };
-        self.last_throttle_pct = throttle_pct;
+        self.monitors.last_throttle_pct = throttle_pct;
         let tva_request = if throttle_allowed && self.failsafe.ignition_enabled() {
             TvaRequest::Position
         } else {
             TvaRequest::Close
         };
+        Control {
+            mode,
+            throttle_pct,
+            tva_request,
+            v_set_kmh,
+            pi,
+        }
+    }
 
-        // TSS and relay.
+    /// The TSS selector (emulated TSS in velocity control) and the ignition relay (open in
+    /// fail-safe class 4).
+    fn switches(&self, speed: &SpeedEstimate) -> Switches {
         let tss_source = self.mode.tss_source();
         let tss_emulated_hz = match tss_source {
             TssSource::Emulated => emulated_tss_hz(speed.v_kmh),
@@ -388,32 +575,48 @@ impl Mecu {
         } else {
             IgnitionRelay::Open
         };
-        let class = self.failsafe.class();
+        Switches {
+            tss_source,
+            tss_emulated_hz,
+            tss_frequency_hz,
+            ignition_relay,
+        }
+    }
 
+    /// The frames to send now: TVA_Command, MECU_State, MECU_Velocity and, when due,
+    /// MECU_Heartbeat.
+    fn frames(
+        &mut self,
+        time: &StepTime,
+        control: &Control,
+        switches: &Switches,
+        speed: &SpeedEstimate,
+    ) -> Vec<Frame, 4> {
+        let class = self.failsafe.class();
         let mut frames = Vec::new();
         let tva_frame = TvaCommand {
             counter: self.tx.tva_command.next_value(),
-            request: tva_request,
-            position_pct: throttle_pct,
+            request: control.tva_request,
+            position_pct: control.throttle_pct,
         }
         .encode();
         let state_frame = MecuState {
             counter: self.tx.state.next_value(),
-            driving_mode: mode,
-            tss_source,
-            ignition_relay,
+            driving_mode: control.mode,
+            tss_source: switches.tss_source,
+            ignition_relay: switches.ignition_relay,
             fail_safe_class: class,
             cruise_state: self.cruise.state(),
             active_errors: self.failsafe.active(),
             cruise_set_speed_kmh: self.cruise.stored_kmh(),
-            tss_frequency_hz,
+            tss_frequency_hz: switches.tss_frequency_hz,
         }
         .encode();
         let velocity_frame = MecuVelocity {
             counter: self.tx.velocity.next_value(),
             front_valid: !speed.wss_inaccurate && speed.front_agree,
             rear_valid: speed.rear_kmh >= SLIP_MIN_SPEED_KMH,
-            set_velocity_kmh: v_set_kmh,
+            set_velocity_kmh: control.v_set_kmh,
             front_velocity_kmh: speed.v_kmh,
             rear_velocity_kmh: speed.rear_kmh,
         }
@@ -423,38 +626,19 @@ impl Mecu {
         let _ = frames.push(tva_frame);
         let _ = frames.push(state_frame);
         let _ = frames.push(velocity_frame);
-        if self.tx.heartbeat_schedule.due(now_us) {
-            let uptime_s = (now_us.saturating_sub(boot) / 1_000_000).min(u64::from(u16::MAX));
+        if self.tx.heartbeat_schedule.due(time.now_us) {
+            let uptime_s =
+                (time.now_us.saturating_sub(time.boot_us) / 1_000_000).min(u64::from(u16::MAX));
             let heartbeat = MecuHeartbeat {
                 counter: self.tx.heartbeat.next_value(),
-                node_state: node_state(class, after_grace),
+                node_state: node_state(class, time.after_grace),
                 uptime_s: uptime_s as u16,
                 software_major: SOFTWARE_VERSION.0,
                 software_minor: SOFTWARE_VERSION.1,
             };
             let _ = frames.push(heartbeat.encode());
         }
-
-        self.loop_healthy = time_ok && speed.v_kmh.is_finite();
-        Outputs {
-            frames,
-            throttle_pct,
-            tva_request,
-            ignition_relay,
-            tss_source,
-            tss_emulated_hz,
-            class4_latched: self.failsafe.class4_latched(),
-            status: Status {
-                mode,
-                class,
-                active_errors: self.failsafe.active(),
-                cruise: self.cruise.state(),
-                speed,
-                grip_pct,
-                v_set_kmh,
-                pi,
-            },
-        }
+        frames
     }
 
     /// True only while the control loop is healthy: a step ran within the last two control
@@ -462,8 +646,9 @@ impl Mecu {
     /// watchdog only when this is true. (In class 4 the loop still runs and keeps the relay
     /// open, so the watchdog keeps being fed; see [`Outputs::class4_latched`].)
     pub fn watchdog_may_be_fed(&self, now_us: u64) -> bool {
-        self.loop_healthy
+        self.clock.healthy
             && self
+                .clock
                 .last_step_us
                 .is_some_and(|last| now_us.saturating_sub(last) <= WATCHDOG_MAX_STEP_AGE_US)
     }
@@ -480,7 +665,7 @@ impl Mecu {
 
     /// The measurement box's heartbeat is current (informational; not a fail-safe input).
     pub fn measurement_box_present(&self, now_us: u64) -> bool {
-        let boot = self.boot_us.unwrap_or(now_us);
+        let boot = self.clock.boot_us.unwrap_or(now_us);
         self.rx.mb_heartbeat.fresh(now_us, boot).is_some()
     }
 }
