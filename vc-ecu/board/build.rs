@@ -15,4 +15,12 @@ fn main() {
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rustc-link-arg-bins=--nmagic");
     println!("cargo:rustc-link-arg-bins=-Tlink.x");
+    // defmt's linker script (its build script puts defmt.x on the search path), only when the
+    // logger is in: without the `defmt` feature the image has no defmt sections.
+    if env::var_os("CARGO_FEATURE_DEFMT").is_some() {
+        println!("cargo:rustc-link-arg-bins=-Tdefmt.x");
+        // defmt's macros read the level filter at expansion time and cargo does not track it:
+        // rerunning this script on a change rebuilds the crate with the new filter.
+        println!("cargo:rerun-if-env-changed=DEFMT_LOG");
+    }
 }

@@ -8,7 +8,13 @@
 //!   which builds `core` from source with `-Zbuild-std=core` and links with `ld.lld`.
 //!
 //! The linker is chosen through `CARGO_TARGET_<TRIPLE>_LINKER`, not RUSTFLAGS, so the per-crate
-//! link arguments that the board build scripts emit (`-Tlink.x`) are never overridden.
+//! link arguments that the board build scripts emit (`-Tlink.x`, `-Tdefmt.x`) are never
+//! overridden.
+//!
+//! Each board has two images ([`Image`]): the release image, whose size is checked, and the
+//! `defmt` image (RTT log lines, panic messages) that `cargo xtask flash` runs. `cargo xtask
+//! cross` builds the `defmt` image first, as a check that it builds and to show its size, then
+//! the release image, so the ELF left in the target directory is the release one.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -126,6 +132,28 @@ pub fn elf_path(workspace: &Path, board: &Board) -> PathBuf {
         .join(board.package)
 }
 
+/// Which image of a board to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Image {
+    /// No logger, panic-halt: the image that is measured and released.
+    Release,
+    /// The board crate's `defmt` feature: defmt log lines over RTT, panic messages through
+    /// panic-probe. `probe-rs run` prints them.
+    Defmt,
+}
+
+impl Image {
+    /// defmt's level filter when the caller set none: the boards log at info and warn.
+    pub const DEFAULT_DEFMT_LOG: &'static str = "info";
+
+    fn label(self) -> &'static str {
+        match self {
+            Image::Release => "",
+            Image::Defmt => "+defmt",
+        }
+    }
+}
+
 /// What to run cargo for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Action {
@@ -135,8 +163,14 @@ pub enum Action {
     Clippy,
 }
 
-/// The cargo command that builds (or lints) `board` with `recipe`.
-pub fn build_command(workspace: &Path, board: &Board, recipe: Recipe, action: Action) -> Command {
+/// The cargo command that builds (or lints) `image` of `board` with `recipe`.
+pub fn build_command(
+    workspace: &Path,
+    board: &Board,
+    recipe: Recipe,
+    action: Action,
+    image: Image,
+) -> Command {
     let mut cmd;
     match recipe {
         Recipe::Rustup => {
@@ -170,34 +204,45 @@ pub fn build_command(workspace: &Path, board: &Board, recipe: Recipe, action: Ac
     if recipe == Recipe::Debian {
         cmd.arg("-Zbuild-std=core");
     }
+    if image == Image::Defmt {
+        cmd.args(["--features", "defmt"]);
+        if std::env::var_os("DEFMT_LOG").is_none() {
+            cmd.env("DEFMT_LOG", Image::DEFAULT_DEFMT_LOG);
+        }
+    }
     if action == Action::Clippy {
         cmd.args(["--", "-D", "warnings"]);
     }
     cmd
 }
 
-/// Lints one board on the bare-metal target.
+/// Lints one board on the bare-metal target, both images (the `defmt` one compiles the
+/// logging code that the release image leaves out).
 pub fn clippy(workspace: &Path, board: &Board, recipe: Recipe) -> Result<(), String> {
-    let mut cmd = build_command(workspace, board, recipe, Action::Clippy);
-    eprintln!(
-        "xtask: clippy {} ({recipe:?} recipe): {cmd:?}",
-        board.package
-    );
-    let status = cmd
-        .status()
-        .map_err(|e| format!("cannot run {:?}: {e}", cmd.get_program()))?;
-    if status.success() {
-        Ok(())
-    } else {
-        Err(format!(
-            "clippy found problems in {} ({status})",
-            board.package
-        ))
+    for image in [Image::Release, Image::Defmt] {
+        let mut cmd = build_command(workspace, board, recipe, Action::Clippy, image);
+        eprintln!(
+            "xtask: clippy {}{} ({recipe:?} recipe): {cmd:?}",
+            board.package,
+            image.label()
+        );
+        let status = cmd
+            .status()
+            .map_err(|e| format!("cannot run {:?}: {e}", cmd.get_program()))?;
+        if !status.success() {
+            return Err(format!(
+                "clippy found problems in {}{} ({status})",
+                board.package,
+                image.label()
+            ));
+        }
     }
+    Ok(())
 }
 
 pub struct Report {
     pub board: Board,
+    pub image: Image,
     pub sizes: Sizes,
     pub build_secs: f64,
 }
@@ -216,11 +261,23 @@ impl Report {
     }
 }
 
+/// Builds the release image of `board`.
 pub fn build(workspace: &Path, board: &Board, recipe: Recipe) -> Result<Report, String> {
-    let mut cmd = build_command(workspace, board, recipe, Action::Build);
+    build_image(workspace, board, recipe, Image::Release)
+}
+
+/// Builds `image` of `board`; its ELF is then at [`elf_path`] (until the next build).
+pub fn build_image(
+    workspace: &Path,
+    board: &Board,
+    recipe: Recipe,
+    image: Image,
+) -> Result<Report, String> {
+    let mut cmd = build_command(workspace, board, recipe, Action::Build, image);
     eprintln!(
-        "xtask: building {} ({recipe:?} recipe): {cmd:?}",
-        board.package
+        "xtask: building {}{} ({recipe:?} recipe): {cmd:?}",
+        board.package,
+        image.label()
     );
     let started = Instant::now();
     let status = cmd
@@ -229,13 +286,15 @@ pub fn build(workspace: &Path, board: &Board, recipe: Recipe) -> Result<Report, 
     let build_secs = started.elapsed().as_secs_f64();
     if !status.success() {
         return Err(format!(
-            "cross-build of {} failed ({status})",
-            board.package
+            "cross-build of {}{} failed ({status})",
+            board.package,
+            image.label()
         ));
     }
     let sizes = size::measure_file(&elf_path(workspace, board))?;
     Ok(Report {
         board: *board,
+        image,
         sizes,
         build_secs,
     })
@@ -243,7 +302,7 @@ pub fn build(workspace: &Path, board: &Board, recipe: Recipe) -> Result<Report, 
 
 pub fn print_reports(reports: &[Report]) {
     println!(
-        "{:<12} {:<14} {:>8} {:>7} {:>8} | {:>10} {:>9} {:>9} | {:>9} {:>8} {:>9} | {:>6}",
+        "{:<18} {:<14} {:>8} {:>7} {:>8} | {:>10} {:>9} {:>9} | {:>9} {:>8} {:>9} | {:>6}",
         "board",
         "chip",
         "text",
@@ -259,8 +318,8 @@ pub fn print_reports(reports: &[Report]) {
     );
     for r in reports {
         println!(
-            "{:<12} {:<14} {:>8} {:>7} {:>8} | {:>10} {:>9} {:>8.1}% | {:>9} {:>8} {:>8.1}% | {:>5.0}s",
-            r.board.name,
+            "{:<18} {:<14} {:>8} {:>7} {:>8} | {:>10} {:>9} {:>8.1}% | {:>9} {:>8} {:>8.1}% | {:>5.0}s",
+            format!("{}{}", r.board.name, r.image.label()),
             r.board.chip,
             r.sizes.text,
             r.sizes.data,
@@ -276,8 +335,14 @@ pub fn print_reports(reports: &[Report]) {
     }
     println!(
         "flash = text + data, RAM = data + bss (stack excluded: it takes the free RAM); \
-         required headroom >= {MIN_HEADROOM_PERCENT:.0} % on each"
+         required headroom >= {MIN_HEADROOM_PERCENT:.0} % on each release image"
     );
+    if reports.iter().any(|r| r.image == Image::Defmt) {
+        println!(
+            "+defmt: the `defmt` image (RTT log lines, panic messages; `cargo xtask flash`), \
+             shown for comparison, not checked"
+        );
+    }
 }
 
 #[cfg(test)]
@@ -293,7 +358,13 @@ mod tests {
 
     #[test]
     fn debian_recipe_builds_core_and_links_with_lld_without_rustflags() {
-        let cmd = build_command(Path::new("/ws"), &BOARDS[0], Recipe::Debian, Action::Build);
+        let cmd = build_command(
+            Path::new("/ws"),
+            &BOARDS[0],
+            Recipe::Debian,
+            Action::Build,
+            Image::Release,
+        );
         assert_eq!(cmd.get_program(), Path::new("/usr/bin/cargo"));
         assert!(args(&cmd).contains(&"-Zbuild-std=core".to_string()));
         let envs: Vec<_> = cmd.get_envs().collect();
@@ -308,7 +379,13 @@ mod tests {
 
     #[test]
     fn rustup_recipe_is_plain_cargo() {
-        let cmd = build_command(Path::new("/ws"), &BOARDS[1], Recipe::Rustup, Action::Build);
+        let cmd = build_command(
+            Path::new("/ws"),
+            &BOARDS[1],
+            Recipe::Rustup,
+            Action::Build,
+            Image::Release,
+        );
         let a = args(&cmd);
         assert!(!a.iter().any(|x| x.starts_with("-Z")));
         assert!(a.windows(2).any(|w| w == ["--target", TARGET]));
@@ -320,7 +397,13 @@ mod tests {
 
     #[test]
     fn clippy_denies_warnings_on_the_target() {
-        let cmd = build_command(Path::new("/ws"), &BOARDS[0], Recipe::Debian, Action::Clippy);
+        let cmd = build_command(
+            Path::new("/ws"),
+            &BOARDS[0],
+            Recipe::Debian,
+            Action::Clippy,
+            Image::Release,
+        );
         let a = args(&cmd);
         assert_eq!(a.first().map(String::as_str), Some("clippy"));
         assert!(a.windows(2).any(|w| w == ["--target", TARGET]));
@@ -332,12 +415,38 @@ mod tests {
         let board = BOARDS[0];
         let report = |text, bss| Report {
             board,
+            image: Image::Release,
             sizes: Sizes { text, data: 0, bss },
             build_secs: 0.0,
         };
         assert!(report(96 * 1024, 24 * 1024).fits());
         assert!(!report(96 * 1024 + 1, 0).fits());
         assert!(!report(0, 24 * 1024 + 1).fits());
+    }
+
+    #[test]
+    fn defmt_image_enables_the_feature_and_a_log_level() {
+        let cmd = build_command(
+            Path::new("/ws"),
+            &BOARDS[0],
+            Recipe::Debian,
+            Action::Build,
+            Image::Defmt,
+        );
+        assert!(args(&cmd).windows(2).any(|w| w == ["--features", "defmt"]));
+        if std::env::var_os("DEFMT_LOG").is_none() {
+            assert!(cmd
+                .get_envs()
+                .any(|(k, v)| k == "DEFMT_LOG" && v == Some(Image::DEFAULT_DEFMT_LOG.as_ref())));
+        }
+        let release = build_command(
+            Path::new("/ws"),
+            &BOARDS[0],
+            Recipe::Debian,
+            Action::Build,
+            Image::Release,
+        );
+        assert!(!args(&release).iter().any(|a| a == "--features"));
     }
 
     #[test]

@@ -2,10 +2,13 @@
 //!
 //! - `cargo xtask cross [--board vc-ecu|mb-firmware|all] [--recipe auto|rustup|debian]`
 //!   cross-builds the board binaries (`firmware` profile, `thumbv7em-none-eabihf`), prints flash
-//!   and RAM use and fails if either board has less than 25 % headroom.
-//! - `cargo xtask clippy [--board ...]` lints the board code on the firmware target.
-//! - `cargo xtask flash --board vc-ecu|mb-firmware [--recipe ...]` builds one board and runs it
-//!   on a connected probe with `probe-rs run --chip <chip>`.
+//!   and RAM use and fails if either release image has less than 25 % headroom; it also builds
+//!   each board's `defmt` image (the one `flash` runs) and prints its size.
+//! - `cargo xtask clippy [--board ...]` lints the board code on the firmware target, with and
+//!   without the `defmt` feature.
+//! - `cargo xtask flash --board vc-ecu|mb-firmware [--recipe ...]` builds one board with the
+//!   `defmt` feature and runs it on a connected probe with `probe-rs run --chip <chip>`, which
+//!   prints the board's log.
 //! - `cargo xtask qemu [--recipe ...] [--timeout SECS]` runs `xtask/qemu-tests` on QEMU's
 //!   Cortex-M4F and on the host: target tests, equivalence, cost against budgets.
 //! - `cargo xtask demo` runs the README's main job on `sample-logs/` (convert, report, compare).
@@ -20,7 +23,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 use boards::Board;
-use cross::Recipe;
+use cross::{Image, Recipe};
 
 const USAGE: &str = "\
 usage: cargo xtask <task> [options]
@@ -28,11 +31,14 @@ usage: cargo xtask <task> [options]
 tasks:
   cross [--board vc-ecu|mb-firmware|all] [--recipe auto|rustup|debian]
         cross-build the firmware (profile `firmware`, target thumbv7em-none-eabihf), print
-        flash (text+data) and RAM (data+bss) use, fail below 25 % headroom
+        flash (text+data) and RAM (data+bss) use, fail below 25 % headroom on the release
+        images; the `defmt` images (what `flash` runs) are built and shown too
   clippy [--board vc-ecu|mb-firmware|all] [--recipe auto|rustup|debian]
-        clippy with -D warnings on the firmware target (host clippy only sees the stubs)
+        clippy with -D warnings on the firmware target, with and without the `defmt` feature
+        (host clippy only sees the stubs)
   flash --board vc-ecu|mb-firmware [--recipe auto|rustup|debian]
-        cross-build one board and run it on the attached probe (probe-rs run --chip ...)
+        cross-build one board with the `defmt` feature and run it on the attached probe
+        (probe-rs run --chip ...), which prints its log (DEFMT_LOG, default info)
   qemu [--recipe auto|rustup|debian] [--timeout SECS]
         logic-crate tests, host-vs-target equivalence and instruction/stack cost on the
         Cortex-M4F under QEMU mps2-an386 (xtask/qemu-tests)
@@ -87,12 +93,16 @@ fn cross(args: &[String]) -> Result<(), String> {
     let recipe = cross::choose_recipe(options.recipe)?;
     let mut reports = Vec::new();
     for board in &options.boards {
+        // The `defmt` image first (does it still build, and how large), the release image last,
+        // so the ELF left behind is the release one.
+        let defmt = cross::build_image(&workspace, board, recipe, Image::Defmt)?;
         reports.push(cross::build(&workspace, board, recipe)?);
+        reports.push(defmt);
     }
     cross::print_reports(&reports);
     let short: Vec<_> = reports
         .iter()
-        .filter(|r| !r.fits())
+        .filter(|r| r.image == Image::Release && !r.fits())
         .map(|r| r.board.name)
         .collect();
     if short.is_empty() {
@@ -129,9 +139,15 @@ fn flash(args: &[String]) -> Result<(), String> {
     };
     let workspace = workspace_root();
     let recipe = cross::choose_recipe(options.recipe)?;
-    let report = cross::build(&workspace, board, recipe)?;
+    // The `defmt` image: `probe-rs run` decodes its log lines and panic messages from RTT.
+    let report = cross::build_image(&workspace, board, recipe, Image::Defmt)?;
     cross::print_reports(std::slice::from_ref(&report));
     let elf = cross::elf_path(&workspace, board);
+    eprintln!(
+        "xtask: probe-rs run --chip {} {} (defmt log below; Ctrl-C detaches)",
+        board.chip,
+        elf.display()
+    );
     let status = Command::new("probe-rs")
         .args(["run", "--chip", board.chip])
         .arg(&elf)

@@ -11,6 +11,11 @@ use embassy_stm32::pac;
 const LATCHED: u32 = 0x4C41_5443;
 const CLEAR: u32 = 0x0000_0000;
 
+// A `static mut` in `.uninit`, the pattern cortex-m-rt documents for RAM it must not touch at
+// start-up, and not a `static_cell` cell: `StaticCell` / `ConstStaticCell` keep a "taken" flag
+// beside the value and are zero- or value-initialised at every reset, which would clear the
+// latch that has to survive it. Only volatile word reads and writes go through raw pointers
+// (no reference to the static is ever made), from the one control task.
 #[unsafe(link_section = ".uninit.CLASS4_LATCH")]
 static mut CLASS4_LATCH: MaybeUninit<u32> = MaybeUninit::uninit();
 
