@@ -1,19 +1,19 @@
 //! Pipeline throughput: a synthetic 100 %-loaded 500 kbit/s bus plus engine
-//! (9000 rpm) and IMU (200 Hz) inputs through capture -> records -> blocks ->
+//! (9000 rpm) and IMU (200 Hz) inputs through acquisition -> records -> blocks ->
 //! queue -> logger -> FAT32 (embedded-sdmmc) on a RAM block device.
 //!
 //! Prints records/s and bytes/record next to the rate the box must sustain,
 //! and a baseline measured in the same run: the same records packed by
-//! mb-log's `BlockWriter` alone (no capture logic, no queue, no file system).
+//! mb-log's `BlockWriter` alone (no acquisition logic, no queue, no file system).
 //!
 //! Run: `cargo bench -p mb-firmware --bench pipeline` (needs `mkfs.fat` to
 //! format the RAM card; prints SKIPPED without it).
 
 use embedded_sdmmc::{Block, BlockCount, BlockDevice, BlockIdx};
+use mb_firmware::acquisition::{Acquisition, LoggerView};
 use mb_firmware::engine::TriggerWheel;
 use mb_firmware::imu::{ImuSample, G};
 use mb_firmware::logger::Logger;
-use mb_firmware::pipeline::{Capture, LoggerView};
 use mb_firmware::queue::{BlockQueue, QueuedBlock};
 use mb_firmware::time::{FatClock, UtcClock};
 use mb_log::{BlockWriter, CanFrame, Direction, FileHeader, Record, RecordKind};
@@ -65,8 +65,8 @@ fn ram_card() -> Option<RamCard> {
     let mkfs = ["/usr/sbin/mkfs.fat", "/sbin/mkfs.fat"]
         .into_iter()
         .find(|p| std::path::Path::new(p).exists())?;
-    let path = std::env::temp_dir().join(format!("mbfw-bench-{}.img", std::process::id()));
-    let _ = std::fs::remove_file(&path);
+    let tmp = tempfile::tempdir().ok()?;
+    let path = tmp.path().join("card.img");
     let ok = std::process::Command::new(mkfs)
         .args(["-F", "32", "-s", "64", "-h", "2048", "-C"])
         .arg(&path)
@@ -79,7 +79,7 @@ fn ram_card() -> Option<RamCard> {
         return None;
     }
     let data = std::fs::read(&path).ok()?;
-    let _ = std::fs::remove_file(&path);
+    drop(tmp);
     let mut map = HashMap::new();
     for (i, chunk) in data.chunks(512).enumerate() {
         if chunk.iter().any(|&b| b != 0) {
@@ -166,7 +166,7 @@ fn main() {
     let mut logger = Logger::new(card, fat_clock);
     let mut queue: Box<BlockQueue> = Box::new(BlockQueue::new());
     let utc = UtcClock::from_rtc(1_797_141_600, 0, 0);
-    let mut capture = Capture::new(FileHeader::default(), TriggerWheel::KISBEE_24_1, utc);
+    let mut acquisition = Acquisition::new(FileHeader::default(), TriggerWheel::KISBEE_24_1, utc);
     let imu = ImuSample {
         accel: [0.3, -0.2, G],
         gyro: [0.01, 0.0, -0.02],
@@ -182,40 +182,40 @@ fn main() {
         stalled_for_us: 0,
         longest_write_us: 0,
     };
-    capture.request_start();
-    capture.poll(&mut *queue, 0, &view(&logger));
+    acquisition.request_start();
+    acquisition.poll(&mut *queue, 0, &view(&logger));
 
     let started = Instant::now();
     let mut next_poll = 0u64;
     for (t, input) in &inputs {
         let t = *t;
         match input {
-            Input::Can(f) => capture.on_can(&mut *queue, t, f),
-            Input::Tooth => capture.on_tooth(&mut *queue, t),
-            Input::Spark => capture.on_spark(&mut *queue, t, 2000),
-            Input::Injector(a) => capture.on_injector(&mut *queue, t, *a),
-            Input::Imu => capture.on_imu(&mut *queue, t, &imu),
+            Input::Can(f) => acquisition.on_can(&mut *queue, t, f),
+            Input::Tooth => acquisition.on_tooth(&mut *queue, t),
+            Input::Spark => acquisition.on_spark(&mut *queue, t, 2000),
+            Input::Injector(a) => acquisition.on_injector(&mut *queue, t, *a),
+            Input::Imu => acquisition.on_imu(&mut *queue, t, &imu),
         }
         if t >= next_poll {
             // The 1 ms acquisition tick; the SD task drains the queue.
             next_poll = t + 1_000;
-            capture.poll(&mut *queue, t, &view(&logger));
+            acquisition.poll(&mut *queue, t, &view(&logger));
             while !queue.is_empty() {
                 logger.poll(t, &mut *queue);
             }
         }
     }
     let end = SIM_SECONDS * 1_000_000;
-    capture.request_stop();
-    capture.poll(&mut *queue, end, &view(&logger));
+    acquisition.request_stop();
+    acquisition.poll(&mut *queue, end, &view(&logger));
     for i in 0..1000 {
         logger.poll(end + i, &mut *queue);
     }
     let pipeline_s = started.elapsed().as_secs_f64();
     let stats = logger.stats();
-    let records = capture.recorder().records_accepted();
+    let records = acquisition.recorder().records_accepted();
     let file_bytes = stats.blocks_written * 512;
-    assert_eq!(capture.recorder().dropped_total(), 0);
+    assert_eq!(acquisition.recorder().dropped_total(), 0);
 
     // Baseline: the same number and mix of records through BlockWriter alone.
     let recs: Vec<Record> = inputs

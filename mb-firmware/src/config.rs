@@ -25,7 +25,7 @@
 //! can = accept ext range 0x18FF0000-0x18FFFFFF
 //! ```
 
-use crate::capture::{Action, IdMatch, Prescaler, Rule, MAX_RULES};
+use crate::selection::{Action, IdMatch, Prescaler, Rule, MAX_RULES};
 use heapless::String;
 
 /// Name of the config file in the card's root directory (8.3).
@@ -34,7 +34,7 @@ pub const CONFIG_FILE_NAME: &str = "MBCONFIG.TXT";
 pub const MAX_CONFIG_BYTES: usize = 4096;
 
 /// The configured CAN rules, in file order (no prescaler state: that lives in
-/// the capture side's `CanSelection`).
+/// the acquisition side's `CanSelection`).
 pub type CanRules = heapless::Vec<Rule, MAX_RULES>;
 
 /// Recording rates and splits, as configured.

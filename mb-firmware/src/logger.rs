@@ -25,7 +25,7 @@
 //!
 //! Errors: a full card closes the file cleanly and reports `Full`; any device
 //! error drops all handles, reports `WriteError` (or `Absent` when even the
-//! mount fails) and retries with exponential backoff while capture keeps
+//! mount fails) and retries with exponential backoff while acquisition keeps
 //! filling the queue; the block that failed is kept and written first after
 //! the file is reopened (append).
 
@@ -84,7 +84,7 @@ pub enum Step {
     Discarded,
 }
 
-/// The config file's result, picked up once by the capture side.
+/// The config file's result, picked up once by the acquisition side.
 #[derive(Debug, Clone)]
 pub struct ConfigLoad {
     /// `Ok(None)`: no config file on the card (defaults, no error).
@@ -201,10 +201,10 @@ impl<D: BlockDevice, T: TimeSource> Logger<D, T> {
         self.longest_op_us
     }
 
-    /// The snapshot the capture side needs (`stalled_for_us` is the board's:
+    /// The snapshot the acquisition side needs (`stalled_for_us` is the board's:
     /// only it can see a write that has not returned yet).
-    pub fn view(&self) -> crate::pipeline::LoggerView {
-        crate::pipeline::LoggerView {
+    pub fn view(&self) -> crate::acquisition::LoggerView {
+        crate::acquisition::LoggerView {
             card: self.card,
             next_session: self.next_session(),
             free_bytes: self.free_bytes,
@@ -228,7 +228,7 @@ impl<D: BlockDevice, T: TimeSource> Logger<D, T> {
     fn step(&mut self, now_us: u64, queue: &mut impl BlockSource) -> Step {
         match self.card {
             CardStatus::Full => {
-                // Nothing can be written: keep the queue from blocking capture.
+                // Nothing can be written: keep the queue from blocking acquisition.
                 if queue.pop().is_some() {
                     self.stats.blocks_lost += 1;
                     return Step::Discarded;

@@ -1,8 +1,8 @@
-//! The RAM block queue between capture (producer) and the SD writer (consumer).
+//! The RAM block queue between acquisition (producer) and the SD writer (consumer).
 //!
 //! Each entry is one sealed 512-byte mb-log block plus a tag that tells the
 //! writer where it goes. On the board the queue is a lock-free
-//! `heapless::spsc::Queue` split into a producer (capture, interrupt
+//! `heapless::spsc::Queue` split into a producer (acquisition, interrupt
 //! priority) and a consumer (SD writer, thread mode); tests use the queue
 //! directly. The traits below let the logic take either.
 //!

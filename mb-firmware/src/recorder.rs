@@ -129,7 +129,7 @@ impl Recorder {
 
     /// Begin session `session` (split 0) at `now_us` with UTC anchor `start`.
     /// Call with an empty outbox ([`Recorder::outbox_len`] == 0) so the new
-    /// header fits behind the previous file's last blocks; `Capture` waits for it.
+    /// header fits behind the previous file's last blocks; `Acquisition` waits for it.
     pub fn start(&mut self, sink: &mut impl BlockSink, session: u32, start: RtcAnchor) {
         if self.file.is_some() {
             self.stop(sink, start.mono_us, StopReason::Hmi);

@@ -133,7 +133,7 @@ impl embedded_sdmmc::TimeSource for FatClock {
     }
 }
 
-/// Shared use: the logger's volume manager holds `&FatClock` while the capture
+/// Shared use: the logger's volume manager holds `&FatClock` while the acquisition
 /// side keeps setting it.
 impl embedded_sdmmc::TimeSource for &FatClock {
     fn get_timestamp(&self) -> embedded_sdmmc::Timestamp {

@@ -43,8 +43,8 @@ fn hmi_starts_and_stops_recordings_and_status_follows() {
     let mut ctr = 0;
     // The HMI holds each request for 3 frames (edge-triggered): one recording.
     hmi(&mut rig, &mut ctr, RecordingRequest::Start, 3);
-    assert!(rig.capture.recorder().is_recording());
-    assert_eq!(rig.capture.recorder().current_file(), Some((1, 0)));
+    assert!(rig.acquisition.recorder().is_recording());
+    assert_eq!(rig.acquisition.recorder().current_file(), Some((1, 0)));
     hmi(&mut rig, &mut ctr, RecordingRequest::None, 5);
     rig.run_until(rig.clock.now() + 1_000_000);
     // A corrupted command (bad checksum) is ignored.
@@ -58,16 +58,16 @@ fn hmi_starts_and_stops_recordings_and_status_follows() {
     rig.receive(bad);
     rig.run_until(rig.clock.now() + 100_000);
     assert!(
-        rig.capture.recorder().is_recording(),
+        rig.acquisition.recorder().is_recording(),
         "bad checksum ignored"
     );
     hmi(&mut rig, &mut ctr, RecordingRequest::Stop, 3);
-    assert!(!rig.capture.recorder().is_recording());
+    assert!(!rig.acquisition.recorder().is_recording());
     hmi(&mut rig, &mut ctr, RecordingRequest::None, 2);
     rig.drain(1_000_000);
     hmi(&mut rig, &mut ctr, RecordingRequest::Start, 3);
     assert_eq!(
-        rig.capture.recorder().current_file(),
+        rig.acquisition.recorder().current_file(),
         Some((2, 0)),
         "new session at each start"
     );
@@ -117,7 +117,7 @@ fn hmi_starts_and_stops_recordings_and_status_follows() {
         assert_eq!(w[1].1.counter, (w[0].1.counter + 1) % 16, "alive counter");
     }
 
-    rig.capture.request_stop();
+    rig.acquisition.request_stop();
     rig.step();
     rig.drain(1_000_000);
     rig.run_until(rig.clock.now() + 100_000);
@@ -134,7 +134,7 @@ fn rtc_set_from_the_hmi() {
     let img = make_partition("bus-rtc");
     let mut rig = Rig::new(&img);
     rig.run_until(rig.clock.now() + 300_000);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 500_000);
     // The phone says it is 2027-03-01T12:00:00.250Z.
     let t_set = rig.clock.now();
@@ -151,9 +151,9 @@ fn rtc_set_from_the_hmi() {
         vec![(1_803_988_800, 250)],
         "board told to write the RTC"
     );
-    let utc = rig.capture.clock().unix_us_at(t_set + 1_000_000);
+    let utc = rig.acquisition.clock().unix_us_at(t_set + 1_000_000);
     assert_eq!(utc, 1_803_988_800_250_000 + 1_000_000);
-    rig.capture.request_stop();
+    rig.acquisition.request_stop();
     rig.step();
     rig.drain(1_000_000);
     rig.run_until(rig.clock.now() + 100_000);
@@ -191,7 +191,7 @@ fn mecu_state_changes_and_hmi_requests_become_events() {
     let img = make_partition("bus-mecu");
     let mut rig = Rig::new(&img);
     rig.run_until(rig.clock.now() + 300_000);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 200_000);
     let mut counter = 0u8;
     let mut send = |rig: &mut Rig, st: MecuState| {
@@ -242,7 +242,7 @@ fn mecu_state_changes_and_hmi_requests_become_events() {
         rig.receive(f);
         rig.run_until(rig.clock.now() + 20_000);
     }
-    rig.capture.request_stop();
+    rig.acquisition.request_stop();
     rig.step();
     rig.drain(1_000_000);
     rig.run_until(rig.clock.now() + 100_000);
@@ -258,7 +258,7 @@ fn mecu_state_changes_and_hmi_requests_become_events() {
             _ => None,
         })
         .collect();
-    use mb_firmware::pipeline::hmi_event;
+    use mb_firmware::acquisition::hmi_event;
     use mb_log::EventCode as E;
     let expected = [
         (E::RecordingStart, 1, 1),

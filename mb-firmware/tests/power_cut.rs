@@ -42,16 +42,16 @@ fn run_recording(img: &std::path::Path, die_at: Option<u64>) -> Rig {
     rig.record_steps = true;
     rig.card.die_at_write.set(die_at);
     rig.run_until(rig.clock.now() + 300_000);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     let t0 = rig.clock.now();
     while rig.clock.now() < t0 + 2_500_000 {
         if !rig.step() {
             return rig;
         }
     }
-    rig.capture.request_stop();
+    rig.acquisition.request_stop();
     while !rig.queue.is_empty()
-        || rig.capture.recorder().outbox_len() > 0
+        || rig.acquisition.recorder().outbox_len() > 0
         || rig.logger.open_file().is_some()
     {
         if !rig.step() {

@@ -44,14 +44,14 @@ fn normal_recording_reads_back_exactly_and_fsck_is_clean() {
     rig.run_until(rig.clock.now() + 500_000);
     assert_eq!(rig.logger.card(), CardStatus::Ready, "card mounted");
     assert_eq!(rig.logger.next_session(), Some(1));
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 3_000_000);
-    rig.capture.request_stop();
+    rig.acquisition.request_stop();
     rig.step();
     rig.drain(2_000_000);
     rig.run_until(rig.clock.now() + 100_000);
     assert!(rig.logger.open_file().is_none(), "file closed after stop");
-    assert_eq!(rig.capture.recorder().dropped_total(), 0);
+    assert_eq!(rig.acquisition.recorder().dropped_total(), 0);
     let fed = rig.work.fed_can.clone();
     let imu_fed = rig.work.imu_fed;
     drop(rig);
@@ -157,11 +157,11 @@ fn sessions_and_splits_get_canedge_names() {
     // DLC 0 at full load plus engine and IMU: ~137 KB/s, a 1 MiB split every ~7.7 s.
     rig.work.dlc = Some(0);
     rig.run_until(rig.clock.now() + 500_000);
-    assert_eq!(rig.capture.config().split_bytes, 1 << 20);
+    assert_eq!(rig.acquisition.config().split_bytes, 1 << 20);
     for _ in 0..2 {
-        rig.capture.request_start();
+        rig.acquisition.request_start();
         rig.run_until(rig.clock.now() + 9_000_000);
-        rig.capture.request_stop();
+        rig.acquisition.request_stop();
         rig.step();
         rig.drain(2_000_000);
         rig.run_until(rig.clock.now() + 200_000);
@@ -214,9 +214,9 @@ fn time_split_and_split_size_from_config() {
     let mut rig = Rig::new(&img);
     rig.work.dlc = Some(8);
     rig.run_until(rig.clock.now() + 300_000);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 3_500_000);
-    rig.capture.request_stop();
+    rig.acquisition.request_stop();
     rig.step();
     rig.drain(2_000_000);
     rig.run_until(rig.clock.now() + 200_000);
@@ -275,18 +275,18 @@ fn bad_config_on_card_is_logged_and_defaults_used() {
     let mut rig = Rig::new(&img);
     rig.run_until(rig.clock.now() + 300_000);
     let err = rig
-        .capture
+        .acquisition
         .config_error()
         .cloned()
         .expect("config error reported");
     assert_eq!((err.line, err.key.as_str()), (2, "split_mib"));
     assert_eq!(
-        rig.capture.config().split_bytes,
+        rig.acquisition.config().split_bytes,
         mb_firmware::config::Config::default().split_bytes
     );
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 300_000);
-    rig.capture.request_stop();
+    rig.acquisition.request_stop();
     rig.step();
     rig.drain(1_000_000);
     rig.run_until(rig.clock.now() + 100_000);
@@ -310,19 +310,19 @@ fn start_without_card_is_refused_and_reported() {
     let img = make_partition("nocard");
     let mut rig = Rig::new(&img);
     rig.card.dead.set(true);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 1_000_000);
-    assert!(!rig.capture.recorder().is_recording());
-    let st = rig.capture.status(&rig.view());
+    assert!(!rig.acquisition.recorder().is_recording());
+    let st = rig.acquisition.status(&rig.view());
     assert_eq!(st.card_state, scooter_bus::CardState::Absent);
     assert_eq!(st.recording_state, scooter_bus::RecordingState::Error);
     // The card comes back: mounted at the next retry, recording can start.
     rig.card.dead.set(false);
     rig.run_until(rig.clock.now() + 6_000_000);
     assert_eq!(rig.logger.card(), CardStatus::Ready);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 200_000);
-    assert!(rig.capture.recorder().is_recording());
+    assert!(rig.acquisition.recorder().is_recording());
 }
 
 #[test]
@@ -335,16 +335,17 @@ fn card_error_mid_recording_retries_and_resumes_the_file() {
     rig.work.dlc = Some(8);
     rig.work.engine = false;
     rig.run_until(rig.clock.now() + 300_000);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 1_000_000);
-    // The card stops answering for 150 ms (contact bounce): capture goes on into the queue.
+    // The card stops answering for 150 ms (contact bounce): acquisition goes on into the queue.
     rig.card.dead.set(true);
     let t_fail = rig.clock.now();
     while rig.clock.now() < t_fail + 150_000 {
         rig.work
-            .feed(&mut rig.capture, &mut *rig.queue, rig.clock.now());
+            .feed(&mut rig.acquisition, &mut *rig.queue, rig.clock.now());
         let view = rig.view();
-        rig.capture.poll(&mut *rig.queue, rig.clock.now(), &view);
+        rig.acquisition
+            .poll(&mut *rig.queue, rig.clock.now(), &view);
         let now = rig.clock.now();
         rig.logger.poll(now, &mut *rig.queue);
         rig.clock.advance(100);
@@ -354,21 +355,24 @@ fn card_error_mid_recording_retries_and_resumes_the_file() {
         rig.logger.card(),
         CardStatus::WriteError | CardStatus::Absent
     ));
-    let st = rig.capture.status(&rig.view());
+    let st = rig.acquisition.status(&rig.view());
     assert!(matches!(
         st.card_state,
         scooter_bus::CardState::WriteError | scooter_bus::CardState::Absent
     ));
-    assert!(rig.capture.recorder().is_recording(), "capture goes on");
+    assert!(
+        rig.acquisition.recorder().is_recording(),
+        "acquisition goes on"
+    );
     rig.card.dead.set(false);
     rig.run_until(rig.clock.now() + 1_500_000);
     assert_eq!(rig.logger.card(), CardStatus::Ready);
-    rig.capture.request_stop();
+    rig.acquisition.request_stop();
     rig.step();
     rig.drain(2_000_000);
     rig.run_until(rig.clock.now() + 100_000);
     let stats = rig.logger.stats();
-    let dropped = rig.capture.recorder().dropped_total();
+    let dropped = rig.acquisition.recorder().dropped_total();
     let fed = rig.work.fed_can.len();
     drop(rig);
     assert!(stats.errors >= 1 && stats.mounts >= 2, "{stats:?}");
@@ -420,7 +424,7 @@ fn full_card_stops_cleanly_and_reports() {
         (100_000..2_000_000).contains(&free),
         "free before recording: {free}"
     );
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     // ~95 KB/s of DLC 8 frames: full after ~18 s.
     rig.run_until(rig.clock.now() + 25_000_000);
     assert_eq!(
@@ -430,18 +434,21 @@ fn full_card_stops_cleanly_and_reports() {
         rig.logger.stats(),
         rig.logger.free_bytes()
     );
-    assert!(!rig.capture.recorder().is_recording(), "recording stopped");
-    let st = rig.capture.status(&rig.view());
+    assert!(
+        !rig.acquisition.recorder().is_recording(),
+        "recording stopped"
+    );
+    let st = rig.acquisition.status(&rig.view());
     assert_eq!(st.card_state, scooter_bus::CardState::Full);
     assert_eq!(st.recording_state, scooter_bus::RecordingState::Error);
     assert_eq!(st.free_space_mib, 0);
-    // Capture is never blocked: the queue keeps draining (blocks discarded).
+    // Acquisition is never blocked: the queue keeps draining (blocks discarded).
     assert!(rig.queue.len() < 10);
     let fed = rig.work.fed_can.clone();
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 500_000);
     assert!(
-        !rig.capture.recorder().is_recording(),
+        !rig.acquisition.recorder().is_recording(),
         "no start on a full card"
     );
     drop(rig);
@@ -472,7 +479,7 @@ fn full_card_recovers_when_space_is_freed() {
     );
     let mut rig = Rig::new(&img);
     rig.run_until(rig.clock.now() + 300_000);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 10_000_000);
     assert_eq!(rig.logger.card(), CardStatus::Full);
     // The rider swaps in an empty card (same slot: the image is overwritten in place).
@@ -485,11 +492,11 @@ fn full_card_recovers_when_space_is_freed() {
         "re-checked and found space"
     );
     assert!(rig.logger.free_bytes() > 30 << 20);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     rig.run_until(rig.clock.now() + 1_000_000);
     // Sessions continue from the box's own counter on the new card.
-    assert_eq!(rig.capture.recorder().current_file(), Some((2, 0)));
-    rig.capture.request_stop();
+    assert_eq!(rig.acquisition.recorder().current_file(), Some((2, 0)));
+    rig.acquisition.request_stop();
     rig.step();
     rig.drain(2_000_000);
     rig.run_until(rig.clock.now() + 100_000);

@@ -10,7 +10,7 @@ use mb_log::{decode_all, RecordKind};
 use rand::{RngExt, SeedableRng};
 
 fn stop_and_finish(rig: &mut Rig) {
-    rig.capture.request_stop();
+    rig.acquisition.request_stop();
     rig.step();
     rig.drain(3_000_000);
     rig.run_until(rig.clock.now() + 100_000);
@@ -27,7 +27,7 @@ fn random_250ms_stalls_at_full_load_lose_nothing() {
     // 10 638 frames/s, 12-byte records), engine at 9000 rpm, IMU at 200 Hz.
     rig.work.dlc = Some(0);
     rig.run_until(rig.clock.now() + 300_000);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     let t0 = rig.clock.now() + 200_000;
     let mut rng = rand_pcg::Pcg32::seed_from_u64(0x5D);
     let mut stalls = Vec::new();
@@ -50,7 +50,11 @@ fn random_250ms_stalls_at_full_load_lose_nothing() {
         .filter_map(|(_, f)| scooter_bus::MbStats::decode(f.payload()).ok())
         .collect();
     assert!(stats.iter().any(|s| s.longest_write_stall_ms >= 250));
-    assert_eq!(rig.capture.recorder().dropped_total(), 0, "nothing dropped");
+    assert_eq!(
+        rig.acquisition.recorder().dropped_total(),
+        0,
+        "nothing dropped"
+    );
     let max_queue = rig.max_queue;
     eprintln!("deepest queue: {max_queue} of {QUEUE_BLOCKS} blocks");
     assert!(
@@ -98,7 +102,7 @@ fn stall_beyond_capacity_counts_drops_exactly() {
     rig.work.engine = false;
     rig.work.imu = false;
     rig.run_until(rig.clock.now() + 300_000);
-    rig.capture.request_start();
+    rig.acquisition.request_start();
     let t0 = rig.clock.now();
     // Two long stalls: 600 ms and 1 s.
     *rig.card.stalls.borrow_mut() = vec![t0 + 1_000_000];
@@ -109,7 +113,7 @@ fn stall_beyond_capacity_counts_drops_exactly() {
     rig.run_until(t0 + 5_000_000);
     stop_and_finish(&mut rig);
     assert_eq!(rig.card.stalls_done.get(), 2);
-    let dropped = rig.capture.recorder().dropped_total();
+    let dropped = rig.acquisition.recorder().dropped_total();
     // Extended DLC 0: 7463 frames/s, 187 blocks/s; 96 blocks last 0.51 s.
     assert!(dropped > 1000, "dropped {dropped}");
     let fed = rig.work.fed_can.clone();

@@ -310,7 +310,10 @@ pub fn budget_rows(target: &RunOutput) -> Result<Vec<BudgetRow>, String> {
     });
     for (name, what) in [
         ("log.blockwriter_push", "mb-log BlockWriter::push"),
-        ("log.capture", "mb-firmware Capture -> Recorder -> queue"),
+        (
+            "log.acquisition",
+            "mb-firmware Acquisition -> Recorder -> queue",
+        ),
     ] {
         let l = load(name)?;
         let c = cost(name)?;
@@ -356,7 +359,11 @@ fn print_rows(rows: &[BudgetRow]) {
 
 /// Run `cmd`, echo its stdout lines (but not `trace` lines) and return the whole of it; kill
 /// it after `timeout`.
-fn run_captured(mut cmd: Command, what: &str, timeout: Duration) -> Result<(bool, String), String> {
+fn run_with_output(
+    mut cmd: Command,
+    what: &str,
+    timeout: Duration,
+) -> Result<(bool, String), String> {
     cmd.stdout(Stdio::piped()).stdin(Stdio::null());
     let mut child = cmd
         .spawn()
@@ -459,7 +466,7 @@ pub fn run(workspace: &Path, args: &[String]) -> Result<(), String> {
         );
     }
     println!("\n=== target: {}", elf.display());
-    let (target_ok, target_text) = run_captured(qemu_command(&elf), "qemu", options.timeout)?;
+    let (target_ok, target_text) = run_with_output(qemu_command(&elf), "qemu", options.timeout)?;
     let target = parse_output(&target_text)?;
     check_tests(&target, "target (QEMU)", target_ok)?;
 
@@ -468,7 +475,7 @@ pub fn run(workspace: &Path, args: &[String]) -> Result<(), String> {
     host_cmd
         .current_dir(workspace)
         .args(["run", "--quiet", "--package", "qemu-tests"]);
-    let (host_ok, host_text) = run_captured(host_cmd, "host", options.timeout)?;
+    let (host_ok, host_text) = run_with_output(host_cmd, "host", options.timeout)?;
     let host = parse_output(&host_text)?;
     check_tests(&host, "host", host_ok)?;
 
@@ -515,8 +522,8 @@ cost control.period calls=2 total=100000 mean=50000 max=63080
 stack control used=2040 painted=65536 mecu_state=1504 ram_budget=32768
 load log.blockwriter_push seconds=2 records=22446 blocks=572 dropped=0
 cost log.blockwriter_push calls=22446 total=7769760 mean=346 max=6720
-load log.capture seconds=2 records=22434 blocks=571 dropped=0
-cost log.capture calls=36072 total=24132880 mean=669 max=25880
+load log.acquisition seconds=2 records=22434 blocks=571 dropped=0
+cost log.acquisition calls=36072 total=24132880 mean=669 max=25880
 result: 2 passed, 0 failed
 ";
 
@@ -527,7 +534,7 @@ result: 2 passed, 0 failed
         assert!(out.failed.is_none());
         assert_eq!(out.trace.len(), 2);
         assert_eq!(out.costs["control.period"].max, 63_080);
-        assert_eq!(out.loads["log.capture"].records, 22_434);
+        assert_eq!(out.loads["log.acquisition"].records, 22_434);
         assert_eq!(out.stack.unwrap().used, 2040);
     }
 
@@ -573,11 +580,11 @@ result: 2 passed, 0 failed
         let stack = rows.last().unwrap();
         assert!((stack.share_percent - 100.0 * 2040.0 / 32768.0).abs() < 1e-9);
         // Logger: 24 132 880 insns for 22 434 records in 2 s = 1076 per record.
-        let capture = &rows[4];
+        let acquisition = &rows[4];
         let expected = 100.0 * 24_132_880.0 / 2.0 / 170e6;
         assert!(
-            (capture.share_percent - expected).abs() < 1e-9,
-            "{capture:?}"
+            (acquisition.share_percent - expected).abs() < 1e-9,
+            "{acquisition:?}"
         );
     }
 

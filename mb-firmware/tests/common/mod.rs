@@ -4,10 +4,10 @@
 #![allow(dead_code)]
 
 use embedded_sdmmc::{Block, BlockCount, BlockDevice, BlockIdx, Mode, VolumeIdx, VolumeManager};
+use mb_firmware::acquisition::{Acquisition, LoggerView};
 use mb_firmware::engine::TriggerWheel;
 use mb_firmware::imu::{ImuSample as ImuInput, G};
 use mb_firmware::logger::{Logger, Step};
-use mb_firmware::pipeline::{Capture, LoggerView};
 use mb_firmware::queue::{BlockSource, QueuedBlock, QUEUE_BLOCKS};
 use mb_firmware::time::{FatClock, UtcClock};
 use mb_log::{CanFrame, Direction, FileHeader, FirmwareVersion};
@@ -47,18 +47,39 @@ pub fn dosfstools() -> bool {
     ok
 }
 
+/// A card image file in its own temporary folder, removed when this is dropped. Derefs to the
+/// image's path.
+pub struct CardImage {
+    _dir: tempfile::TempDir,
+    path: PathBuf,
+}
+
+impl std::ops::Deref for CardImage {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl AsRef<Path> for CardImage {
+    fn as_ref(&self) -> &Path {
+        &self.path
+    }
+}
+
 /// A fresh FAT32 partition image (32 KiB clusters) for one test.
-pub fn make_partition(name: &str) -> PathBuf {
+pub fn make_partition(name: &str) -> CardImage {
     make_partition_with(name, PART_KIB, 64)
 }
 
 /// A FAT32 image of `kib` KiB with `sectors_per_cluster` (FAT32 needs at least
 /// 65 525 clusters: 33 MiB with 1-sector clusters).
-pub fn make_partition_with(name: &str, kib: u64, sectors_per_cluster: u32) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("mb-firmware-cards");
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(format!("{name}.img"));
-    let _ = std::fs::remove_file(&path);
+pub fn make_partition_with(name: &str, kib: u64, sectors_per_cluster: u32) -> CardImage {
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("mb-firmware-card-{name}-"))
+        .tempdir()
+        .unwrap();
+    let path = dir.path().join(format!("{name}.img"));
     let out = Command::new(tool("mkfs.fat").unwrap())
         .args(["-F", "32", "-h", "2048", "-n", "MBCARD", "-s"])
         .arg(sectors_per_cluster.to_string())
@@ -72,7 +93,7 @@ pub fn make_partition_with(name: &str, kib: u64, sectors_per_cluster: u32) -> Pa
         "mkfs.fat: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    path
+    CardImage { _dir: dir, path }
 }
 
 /// `fsck.fat -n` on the partition: (exit code, output).
@@ -420,7 +441,7 @@ impl Workload {
     /// per source (sources interleave as separate interrupts would).
     pub fn feed(
         &mut self,
-        cap: &mut Capture,
+        acq: &mut Acquisition,
         q: &mut impl mb_firmware::queue::BlockSink,
         now: u64,
     ) {
@@ -433,8 +454,8 @@ impl Workload {
                 self.can_seq -= 1;
                 break;
             }
-            cap.on_can(q, stamp, &f);
-            if cap.recorder().is_recording() {
+            acq.on_can(q, stamp, &f);
+            if acq.recorder().is_recording() {
                 self.fed_can.push(f);
             }
             self.can_next_us = t + dur;
@@ -450,12 +471,12 @@ impl Workload {
                 // teeth 3 and 4.
                 if let Some(s) = self.spark_pending {
                     if (s as f64) < t {
-                        cap.on_spark(q, s, 2000);
+                        acq.on_spark(q, s, 2000);
                         self.spark_pending = None;
                     }
                 }
                 if pos != 23 {
-                    cap.on_tooth(q, t as u64);
+                    acq.on_tooth(q, t as u64);
                 }
                 if pos == 3 {
                     let us_per_deg = 60.0e6 / self.rpm / 360.0;
@@ -463,11 +484,11 @@ impl Workload {
                 }
                 // Injection every other revolution, 3 ms from tooth 12.
                 if pos == 12 && (self.tooth_k / 24) % 2 == 0 {
-                    cap.on_injector(q, t as u64, true);
+                    acq.on_injector(q, t as u64, true);
                     self.inj_open = true;
                 }
                 if pos == 20 && self.inj_open {
-                    cap.on_injector(q, t as u64, false);
+                    acq.on_injector(q, t as u64, false);
                     self.inj_open = false;
                 }
                 self.tooth_k += 1;
@@ -480,15 +501,15 @@ impl Workload {
                     accel: [0.3, -0.2, G],
                     gyro: [0.01, 0.0, -0.02],
                 };
-                cap.on_imu(q, t, &s);
-                if cap.recorder().is_recording() {
+                acq.on_imu(q, t, &s);
+                if acq.recorder().is_recording() {
                     self.imu_fed += 1;
                 }
                 self.imu_next_us += 5_000;
             }
         }
         while self.battery_next_us <= now {
-            cap.on_battery(q, self.battery_next_us, 2800);
+            acq.on_battery(q, self.battery_next_us, 2800);
             self.battery_next_us += 10_000;
         }
     }
@@ -561,7 +582,7 @@ pub fn template() -> FileHeader {
 
 pub struct Rig {
     pub clock: SimClock,
-    pub capture: Capture,
+    pub acquisition: Acquisition,
     pub logger: Logger<FileCard, &'static FatClock>,
     pub queue: Box<Queue>,
     pub work: Workload,
@@ -587,7 +608,7 @@ impl Rig {
         fat_clock.set_unix_s(1_797_141_600);
         let utc = UtcClock::from_rtc(1_797_141_600, 0, clock.now());
         Rig {
-            capture: Capture::new(template(), TriggerWheel::KISBEE_24_1, utc),
+            acquisition: Acquisition::new(template(), TriggerWheel::KISBEE_24_1, utc),
             logger: Logger::new(card, fat_clock),
             queue: Box::new(Queue::new()),
             work: Workload::new(clock.now()),
@@ -618,12 +639,12 @@ impl Rig {
     /// One loop iteration; false when the card died.
     pub fn step(&mut self) -> bool {
         let now = self.clock.now();
-        self.work.feed(&mut self.capture, &mut *self.queue, now);
+        self.work.feed(&mut self.acquisition, &mut *self.queue, now);
         if let Some(load) = self.logger.take_config() {
-            self.capture.apply_config(load);
+            self.acquisition.apply_config(load);
         }
         let view = self.view();
-        let out = self.capture.poll(&mut *self.queue, now, &view);
+        let out = self.acquisition.poll(&mut *self.queue, now, &view);
         self.tx.extend(out.tx.iter().map(|f| (now, *f)));
         self.rtc_writes.extend(out.rtc_write);
         self.max_queue = self.max_queue.max(self.queue.len());
@@ -648,7 +669,7 @@ impl Rig {
     pub fn receive(&mut self, frame: scooter_bus::Frame) {
         let f = CanFrame::new(u32::from(frame.id), false, frame.payload(), Direction::Rx).unwrap();
         let now = self.clock.now();
-        self.capture.on_can(&mut *self.queue, now, &f);
+        self.acquisition.on_can(&mut *self.queue, now, &f);
     }
 
     /// Let the queue drain (the logger catches up) without new recording inputs
@@ -656,7 +677,7 @@ impl Rig {
     pub fn drain(&mut self, max_us: u64) {
         let end = self.clock.now() + max_us;
         while self.clock.now() < end
-            && (!self.queue.is_empty() || self.capture.recorder().outbox_len() > 0)
+            && (!self.queue.is_empty() || self.acquisition.recorder().outbox_len() > 0)
         {
             self.step();
         }

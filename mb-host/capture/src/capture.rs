@@ -15,8 +15,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use mb_firmware::capture::CanSelection;
 use mb_firmware::recorder::{Recorder, SplitPolicy, StopReason};
+use mb_firmware::selection::CanSelection;
 use mb_firmware::time::RtcSyncSchedule;
 use mb_log::{
     rtc_source, CanFrame, Direction, Dropped, Event, EventCode, FileHeader, FirmwareVersion,

@@ -5,12 +5,12 @@
 //! 0x7FF, or written with 8 hex digits (`00000123`), is an extended (29-bit) id; standard and
 //! extended ids are separate spaces, as on the bus. Without `:MASK` the id must match exactly.
 //!
-//! The entries become the measurement box's own CAN-selection rules (`mb_firmware::capture`,
+//! The entries become the measurement box's own CAN-selection rules (`mb_firmware::selection`,
 //! accept rules, first match wins), so capture on the host selects frames exactly like the box;
 //! capture also installs the same entries as kernel filters (`CAN_RAW_FILTER`) so unwanted frames
 //! never reach user space.
 
-use mb_firmware::capture::{Action, CanId, CanSelection, IdMatch, Rule, MAX_RULES};
+use mb_firmware::selection::{Action, CanId, CanSelection, IdMatch, Rule, MAX_RULES};
 
 const CAN_EFF_FLAG: u32 = 0x8000_0000;
 const CAN_SFF_MASK: u32 = 0x7FF;

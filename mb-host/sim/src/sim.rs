@@ -32,8 +32,8 @@ use crate::scenario::{Gradient, RouteRider, Scenario};
 use crate::sensors::{Edge, PulseSensor};
 use crate::vehicle::{forces, VehicleState};
 use crate::Mode;
-use mb_firmware::capture::CanId;
 use mb_firmware::config::Config as MbConfig;
+use mb_firmware::selection::CanId;
 
 /// Fixed epoch of the simulated RTC: 2024-04-01T08:00:00Z (no wall clock anywhere).
 pub const RTC_EPOCH_S: u64 = 1_711_958_400;
@@ -401,7 +401,7 @@ pub fn run(config: &SimConfig, sink: &mut dyn RecordSink) -> RunOutput {
     };
     let mut script_idx = 0usize;
     let mbc = config.mb_config.clone();
-    let mut can_selection = mb_firmware::capture::CanSelection::new(&mbc.can).unwrap_or_default();
+    let mut can_selection = mb_firmware::selection::CanSelection::new(&mbc.can).unwrap_or_default();
     let imu_period_us = (1_000_000 / u64::from(mbc.imu_hz.max(1))).max(step_us) / step_us * step_us;
     // Update (and log) the battery at the configured rate (every 100 ms when it is not logged);
     // periods are rounded to the solver step.

@@ -9,15 +9,15 @@
 //! Two paths are metered:
 //! * [`blockwriter_full_load`]: the `mb-log` encoder alone (`BlockWriter::push`, sealing and
 //!   CRC of every block included), fed that record mix;
-//! * [`capture_full_load`]: the box's whole capture side (`mb_firmware::pipeline::Capture`:
+//! * [`acquisition_full_load`]: the box's whole acquisition side (`mb_firmware::acquisition::Acquisition`:
 //!   CAN selection, crank/injection/ignition decoding, the IMU complementary filter, the
 //!   recorder, the block queue, `poll` every millisecond), fed the raw inputs. The SD writer's
 //!   side (popping the queue) runs between the metered calls, unmetered.
 
+use mb_firmware::acquisition::{Acquisition, LoggerView};
 use mb_firmware::engine::TriggerWheel;
 use mb_firmware::imu::{ImuSample as ImuInput, G};
 use mb_firmware::logger::CardStatus;
-use mb_firmware::pipeline::{Capture, LoggerView};
 use mb_firmware::queue::{BlockQueue, BlockSource};
 use mb_firmware::time::UtcClock;
 use mb_log::{
@@ -50,7 +50,7 @@ pub struct LoadCost {
     /// Sealed blocks.
     pub blocks: u64,
     pub dropped: u64,
-    /// Metered calls (one per record pushed, or one per Capture entry-point call).
+    /// Metered calls (one per record pushed, or one per Acquisition entry-point call).
     pub calls: CallCost,
 }
 
@@ -166,12 +166,16 @@ struct Inputs {
     inj_open: bool,
 }
 
-/// The box's capture side at full load for `seconds` (after a 0.3 s start-up with the engine
+/// The box's acquisition side at full load for `seconds` (after a 0.3 s start-up with the engine
 /// running and no recording): one metered call per entry-point call, the queue drained every
 /// millisecond as a writer keeping up would.
-pub fn capture_full_load(meter: &mut impl Meter, queue: &mut BlockQueue, seconds: u32) -> LoadCost {
+pub fn acquisition_full_load(
+    meter: &mut impl Meter,
+    queue: &mut BlockQueue,
+    seconds: u32,
+) -> LoadCost {
     let start_us = 1_000_000u64;
-    let mut capture = Capture::new(
+    let mut acquisition = Acquisition::new(
         template(),
         TriggerWheel::KISBEE_24_1,
         UtcClock::from_rtc(1_797_141_600, 0, start_us),
@@ -215,7 +219,7 @@ pub fn capture_full_load(meter: &mut impl Meter, queue: &mut BlockQueue, seconds
     while now_us < end_us {
         let now_ns = now_us * 1000;
         if now_us >= record_from_us && !requested {
-            capture.request_start();
+            acquisition.request_start();
             requested = true;
         }
         while inputs.can_next_ns <= now_ns {
@@ -223,7 +227,7 @@ pub fn capture_full_load(meter: &mut impl Meter, queue: &mut BlockQueue, seconds
             let frame = CanFrame::new(0x400 + inputs.can_seq % 0x3FF, false, &[], Direction::Rx)
                 .unwrap_or_default();
             inputs.can_seq = inputs.can_seq.wrapping_add(1);
-            metered!(capture.on_can(queue, t, &frame));
+            metered!(acquisition.on_can(queue, t, &frame));
             inputs.can_next_ns += CAN_PERIOD_NS;
         }
         loop {
@@ -234,23 +238,23 @@ pub fn capture_full_load(meter: &mut impl Meter, queue: &mut BlockQueue, seconds
             let pos = inputs.tooth_k % 24;
             if let Some(s) = inputs.spark_ns {
                 if s < t_ns {
-                    metered!(capture.on_spark(queue, s / 1000, 2000));
+                    metered!(acquisition.on_spark(queue, s / 1000, 2000));
                     inputs.spark_ns = None;
                 }
             }
             if pos != 23 {
-                metered!(capture.on_tooth(queue, t_ns / 1000));
+                metered!(acquisition.on_tooth(queue, t_ns / 1000));
             }
             if pos == 3 {
                 // Spark 10 deg before TDC (TDC 60 deg after tooth 0).
                 inputs.spark_ns = Some(t_ns + 5 * ns_per_deg);
             }
             if pos == 12 && (inputs.tooth_k / 24) % 2 == 0 {
-                metered!(capture.on_injector(queue, t_ns / 1000, true));
+                metered!(acquisition.on_injector(queue, t_ns / 1000, true));
                 inputs.inj_open = true;
             }
             if pos == 20 && inputs.inj_open {
-                metered!(capture.on_injector(queue, t_ns / 1000, false));
+                metered!(acquisition.on_injector(queue, t_ns / 1000, false));
                 inputs.inj_open = false;
             }
             inputs.tooth_k += 1;
@@ -260,23 +264,23 @@ pub fn capture_full_load(meter: &mut impl Meter, queue: &mut BlockQueue, seconds
                 accel: [0.3, -0.2, G],
                 gyro: [0.01, 0.0, -0.02],
             };
-            metered!(capture.on_imu(queue, inputs.imu_next_ns / 1000, &s));
+            metered!(acquisition.on_imu(queue, inputs.imu_next_ns / 1000, &s));
             inputs.imu_next_ns += IMU_PERIOD_NS;
         }
         while inputs.battery_next_ns <= now_ns {
-            metered!(capture.on_battery(queue, inputs.battery_next_ns / 1000, 2800));
+            metered!(acquisition.on_battery(queue, inputs.battery_next_ns / 1000, 2800));
             inputs.battery_next_ns += BATTERY_PERIOD_NS / 10;
         }
-        let _ = metered!(capture.poll(queue, now_us, &logger));
+        let _ = metered!(acquisition.poll(queue, now_us, &logger));
         // The SD writer keeps up (unmetered).
         while queue.pop().is_some() {
             popped += 1;
         }
         now_us += 1000;
     }
-    cost.records = capture.recorder().records_accepted();
-    cost.blocks = capture.recorder().blocks_queued();
-    cost.dropped = capture.recorder().dropped_total();
+    cost.records = acquisition.recorder().records_accepted();
+    cost.blocks = acquisition.recorder().blocks_queued();
+    cost.dropped = acquisition.recorder().dropped_total();
     cost.calls = metered;
     core::hint::black_box(popped);
     cost
@@ -332,9 +336,9 @@ mod tests {
     }
 
     #[test]
-    fn capture_load_logs_every_input_and_drops_nothing() {
+    fn acquisition_load_logs_every_input_and_drops_nothing() {
         let mut queue = BlockQueue::new();
-        let c = capture_full_load(&mut NoMeter, &mut queue, 1);
+        let c = acquisition_full_load(&mut NoMeter, &mut queue, 1);
         assert_eq!(c.dropped, 0, "{c:?}");
         // Every full-load record of one second, give or take the revolutions before crank
         // sync after the start, and the RTC sync records.

@@ -313,8 +313,8 @@ fn main() -> ! {
     let load: LoadCost = cost::blockwriter_full_load(&mut &mut meter, 2);
     let _ = protocol::load_line(&mut out, "log.blockwriter_push", &load);
     let mut queue = mb_firmware::queue::BlockQueue::new();
-    let load = cost::capture_full_load(&mut &mut meter, &mut queue, 2);
-    let _ = protocol::load_line(&mut out, "log.capture", &load);
+    let load = cost::acquisition_full_load(&mut &mut meter, &mut queue, 2);
+    let _ = protocol::load_line(&mut out, "log.acquisition", &load);
 
     enter(3);
     let _ = writeln!(out, "result: {} passed, 0 failed", passed());

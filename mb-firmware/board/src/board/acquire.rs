@@ -1,9 +1,9 @@
 //! The acquisition loop, on the high-priority interrupt executor so that a blocking SD write
-//! (cards stall for hundreds of ms) never delays it. It owns `mb_firmware::pipeline::Capture`.
-//! Every millisecond it drains the capture queues, empties the IMU FIFO, samples the battery
-//! and polls the pipeline (recording start/stop, status frames, RTC set); CAN frames go to the
-//! pipeline as they arrive (the G4's FDCAN has only 3 RX FIFO slots, about 0.7 ms of a fully
-//! loaded 500 kbit/s bus). It also feeds the watchdog: a hung acquisition resets the box.
+//! (cards stall for hundreds of ms) never delays it. It owns
+//! `mb_firmware::acquisition::Acquisition`. Every millisecond it drains the input-capture
+//! queues, empties the IMU FIFO, samples the battery and polls the acquisition logic (recording
+//! start/stop, status frames, RTC set); CAN frames go to it as they arrive (the G4's FDCAN has
+//! only 3 RX FIFO slots, about 0.7 ms of a fully loaded 500 kbit/s bus). It also feeds the watchdog: a hung acquisition resets the box.
 
 use embassy_futures::select::{select, Either};
 use embassy_stm32::adc::{Adc, SampleTime};
@@ -16,21 +16,21 @@ use embassy_time::{with_timeout, Duration, Instant, Ticker};
 use embedded_can::Id;
 use heapless::spsc::Producer;
 use heapless::Vec;
+use mb_firmware::acquisition::{Acquisition, Outputs};
 use mb_firmware::engine::TriggerWheel;
 use mb_firmware::imu::ImuSample;
-use mb_firmware::pipeline::{Capture, Outputs};
 use mb_firmware::queue::QueuedBlock;
 use mb_firmware::time::UtcClock;
 use mb_log::{CanFrame, Direction, FileHeader};
 
-use super::capture::{EngineCapture, Input, Timebase};
+use super::input_capture::{EngineCapture, Input, Timebase};
 use super::shared::{self, BLOCKS_QUEUED, CONFIG};
 use super::Imu;
 
 pub const ACQUIRE_PERIOD: Duration = Duration::from_millis(1);
 /// Longest wait for a free CAN TX buffer per status frame.
 const TX_TIMEOUT: Duration = Duration::from_micros(200);
-/// Battery sampling period in ticks (the pipeline logs at the configured rate below this).
+/// Battery sampling period in ticks (the acquisition logic logs at the configured rate below this).
 const BATTERY_EVERY: u32 = 10;
 /// Most IMU samples read per tick: 8 at the 1 kHz output rate is an 8 ms backlog.
 const IMU_BURST: usize = 8;
@@ -39,8 +39,8 @@ const IMU_PERIOD_US: u64 = 1_000;
 
 pub struct Sensors {
     pub can: Can<'static>,
-    /// Kept alive: dropping it stops the capture timer.
-    pub _capture: EngineCapture<'static>,
+    /// Kept alive: dropping it stops the input-capture timer.
+    pub _input_capture: EngineCapture<'static>,
     /// `None` if the IMU did not answer at start-up (recording goes on without it).
     pub imu: Option<Imu>,
     pub adc: Adc<'static, ADC1>,
@@ -63,7 +63,7 @@ pub async fn acquire(mut io: Sensors) -> ! {
         }
         Err(_) => UtcClock::from_rtc(0, 0, boot_us),
     };
-    let mut capture = Capture::new(io.template, TriggerWheel::KISBEE_24_1, clock);
+    let mut acquisition = Acquisition::new(io.template, TriggerWheel::KISBEE_24_1, clock);
     let mut ticker = Ticker::every(ACQUIRE_PERIOD);
     let mut tick: u32 = 0;
     io.watchdog.unleash();
@@ -71,13 +71,13 @@ pub async fn acquire(mut io: Sensors) -> ! {
         match select(ticker.next(), io.can.read()).await {
             Either::First(()) => {
                 tick = tick.wrapping_add(1);
-                let outputs = on_tick(&mut io, &mut capture, &mut timebase, tick);
+                let outputs = on_tick(&mut io, &mut acquisition, &mut timebase, tick);
                 io.watchdog.pet();
                 // Only `outputs` lives across this await (it is part of the task's static state).
                 for tx in &outputs.tx {
                     if let Ok(frame) = Frame::new_standard(tx.id, tx.payload()) {
                         // Never wait long for a TX buffer: with the bus unplugged (no ACK) the
-                        // mailboxes stay full, and a blocked loop would stop capture.
+                        // mailboxes stay full, and a blocked loop would stop acquisition.
                         let _ = with_timeout(TX_TIMEOUT, io.can.write(&frame)).await;
                     }
                 }
@@ -101,7 +101,7 @@ pub async fn acquire(mut io: Sensors) -> ! {
                     dlc: header.len(),
                     data: payload,
                 };
-                capture.on_can(&mut io.queue, timebase.now_us(), &frame);
+                acquisition.on_can(&mut io.queue, timebase.now_us(), &frame);
             }
             // Bus errors: the controller's error counters and bus-off recovery handle them.
             Either::Second(Err(_)) => {}
@@ -109,32 +109,37 @@ pub async fn acquire(mut io: Sensors) -> ! {
     }
 }
 
-/// One acquisition tick: engine edges, IMU, battery, config, then the pipeline's poll.
-fn on_tick(io: &mut Sensors, capture: &mut Capture, timebase: &mut Timebase, tick: u32) -> Outputs {
+/// One acquisition tick: engine edges, IMU, battery, config, then the acquisition poll.
+fn on_tick(
+    io: &mut Sensors,
+    acquisition: &mut Acquisition,
+    timebase: &mut Timebase,
+    tick: u32,
+) -> Outputs {
     let queued_before = io.queue.len();
     let drained = timebase.drain();
     for edge in &drained.edges {
         match edge.input {
-            Input::Crank => capture.on_tooth(&mut io.queue, edge.t_us),
-            Input::InjectorOpen => capture.on_injector(&mut io.queue, edge.t_us, true),
-            Input::InjectorClose => capture.on_injector(&mut io.queue, edge.t_us, false),
+            Input::Crank => acquisition.on_tooth(&mut io.queue, edge.t_us),
+            Input::InjectorOpen => acquisition.on_injector(&mut io.queue, edge.t_us, true),
+            Input::InjectorClose => acquisition.on_injector(&mut io.queue, edge.t_us, false),
             // Dwell is not measured (0): TIM2 has no channel left for the dwell start.
-            Input::Ignition => capture.on_spark(&mut io.queue, edge.t_us, 0),
+            Input::Ignition => acquisition.on_spark(&mut io.queue, edge.t_us, 0),
         }
     }
     let now_us = drained.now_us;
-    read_imu(io, capture, now_us);
+    read_imu(io, acquisition, now_us);
     if tick % BATTERY_EVERY == 0 {
         let counts = io
             .adc
             .blocking_read(&mut io.battery_pin, SampleTime::CYCLES247_5);
-        capture.on_battery(&mut io.queue, now_us, counts);
+        acquisition.on_battery(&mut io.queue, now_us, counts);
     }
     if let Ok(load) = CONFIG.try_receive() {
-        capture.apply_config(load);
+        acquisition.apply_config(load);
     }
     let view = shared::logger_view(Instant::now().as_micros());
-    let outputs = capture.poll(&mut io.queue, now_us, &view);
+    let outputs = acquisition.poll(&mut io.queue, now_us, &view);
     if let Some((unix_s, millis)) = outputs.rtc_write {
         set_rtc(&mut io.rtc, unix_s, millis);
     }
@@ -146,7 +151,7 @@ fn on_tick(io: &mut Sensors, capture: &mut Capture, timebase: &mut Timebase, tic
 
 /// Empties the IMU FIFO (up to a burst) and stamps the samples one output period apart,
 /// ending at `now_us`, so the attitude filter sees the true sample spacing.
-fn read_imu(io: &mut Sensors, capture: &mut Capture, now_us: u64) {
+fn read_imu(io: &mut Sensors, acquisition: &mut Acquisition, now_us: u64) {
     let Some(imu) = io.imu.as_mut() else {
         return;
     };
@@ -166,7 +171,7 @@ fn read_imu(io: &mut Sensors, capture: &mut Capture, now_us: u64) {
     let count = burst.len() as u64;
     for (i, sample) in burst.iter().enumerate() {
         let age = (count - 1 - i as u64) * IMU_PERIOD_US;
-        capture.on_imu(&mut io.queue, now_us.saturating_sub(age), sample);
+        acquisition.on_imu(&mut io.queue, now_us.saturating_sub(age), sample);
     }
 }
 
@@ -176,7 +181,7 @@ fn set_rtc(rtc: &mut Rtc, unix_s: u32, millis: u16) {
     else {
         return;
     };
-    // The pipeline already logged the new time; a failed write shows up at the next boot.
+    // Acquisition already logged the new time; a failed write shows up at the next boot.
     let _ = rtc.set_datetime(utc.naive_utc().into());
 }
 

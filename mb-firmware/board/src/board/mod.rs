@@ -1,13 +1,14 @@
 //! Bare-metal part of the binary (STM32G474RE). The pin map is in the crate README.
 //!
-//! Two executors: acquisition (CAN, engine capture, IMU, ADC, RTC, the `mb-firmware` capture
-//! pipeline) runs on a high-priority interrupt executor, the SD writer (`mb-firmware`'s
-//! logger) in thread mode, so a stalled card never delays capture. They share only the
+//! Two executors: acquisition (CAN, engine input capture, IMU, ADC, RTC, the `mb-firmware`
+//! acquisition logic) runs on a high-priority interrupt executor, the SD writer (`mb-firmware`'s
+//! logger) in thread mode, so a stalled card never delays acquisition. They share only the
 //! lock-free block queue and a snapshot of the writer's state (module `shared`).
 
 mod acquire;
-mod capture;
 mod clocks;
+mod input_capture;
+mod log;
 mod sd;
 mod shared;
 
@@ -27,7 +28,6 @@ use embassy_time::Delay;
 use embedded_hal_bus::spi::ExclusiveDevice;
 use mb_firmware::imu::{AxisMap, Icm42688};
 use mb_log::{Calibration, DeadTimePoint, DeadTimeTable, FileHeader, FirmwareVersion};
-use panic_halt as _;
 
 /// Bus bit rate (docs/design.md §2; the DBC documents the same).
 const CAN_BITRATE: u32 = 500_000;
@@ -43,7 +43,7 @@ pub type Imu = Icm42688<ImuSpi>;
 bind_interrupts!(struct Irqs {
     FDCAN1_IT0 => can::IT0InterruptHandler<peripherals::FDCAN1>;
     FDCAN1_IT1 => can::IT1InterruptHandler<peripherals::FDCAN1>;
-    TIM2 => capture::CaptureHandler;
+    TIM2 => input_capture::CaptureHandler;
 });
 
 static ACQUISITION_EXECUTOR: InterruptExecutor = InterruptExecutor::new();
@@ -123,7 +123,7 @@ async fn main(spawner: Spawner) {
     let mut can = CanConfigurator::new(p.FDCAN1, p.PA11, p.PA12, Irqs);
     can.set_bitrate(CAN_BITRATE);
     // Mask filters only (FilterType::Range has swapped bounds in embassy-stm32 0.6.0): the box
-    // records every frame; the pipeline's configured selection decides what is kept.
+    // records every frame; the acquisition's configured CAN selection decides what is kept.
     can.properties().set_standard_filter(
         can::filter::StandardFilterSlot::_0,
         StandardFilter::accept_all_into_fifo0(),
@@ -134,7 +134,7 @@ async fn main(spawner: Spawner) {
     );
     let can = can.into_normal_mode();
 
-    let capture = capture::start(p.TIM2, p.PA0, p.PA1, p.PB10);
+    let input_capture = input_capture::start(p.TIM2, p.PA0, p.PA1, p.PB10);
 
     let (rtc, rtc_time) = Rtc::new(p.RTC, RtcConfig::default());
 
@@ -168,13 +168,23 @@ async fn main(spawner: Spawner) {
         calibration: calibration(),
         ..FileHeader::default()
     };
+    log::info!(
+        "mb-firmware-board {=str}: boot, device {=u64:#x}, IMU {=str}",
+        env!("CARGO_PKG_VERSION"),
+        template.device_id,
+        if imu.is_some() {
+            "ready"
+        } else {
+            "not answering"
+        }
+    );
 
     interrupt::UART5.set_priority(Priority::P6);
     let acquisition = ACQUISITION_EXECUTOR.start(interrupt::UART5);
     acquisition.spawn(
         acquire::acquire(acquire::Sensors {
             can,
-            _capture: capture,
+            _input_capture: input_capture,
             imu,
             adc,
             battery_pin: p.PC0,

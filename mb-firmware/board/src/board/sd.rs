@@ -17,10 +17,11 @@ use embedded_sdmmc::{
     Block, BlockCount, BlockDevice, BlockIdx, SdCard, SdCardError, TimeSource, Timestamp,
 };
 use heapless::spsc::Consumer;
+use mb_firmware::acquisition::LoggerView;
 use mb_firmware::logger::{Logger, Step};
-use mb_firmware::pipeline::LoggerView;
 use mb_firmware::queue::QueuedBlock;
 
+use super::log::WriterLog;
 use super::shared::{self, WriterState, BLOCKS_QUEUED, CONFIG};
 
 /// SD cards initialise at no more than 400 kHz.
@@ -134,6 +135,7 @@ pub async fn sd_writer(
 ) -> ! {
     let mut logger = Logger::new(device, clock);
     let mut longest_write_us = 0;
+    let mut log = WriterLog::new();
     loop {
         let started = Instant::now().as_micros();
         publish(&logger, Some(started), longest_write_us);
@@ -142,9 +144,10 @@ pub async fn sd_writer(
         if matches!(step, Step::Wrote | Step::Flushed) {
             longest_write_us = longest_write_us.max(took);
         }
+        log.update(step, logger.card(), logger.free_bytes(), took);
         publish(&logger, None, longest_write_us);
         if let Some(load) = logger.take_config() {
-            // The channel holds one: a second mount before capture took the first is rare,
+            // The channel holds one: a second mount before acquisition took the first is rare,
             // and then the older result is stale anyway.
             CONFIG.clear();
             let _ = CONFIG.try_send(load);
@@ -169,7 +172,7 @@ fn publish(logger: &Logger<SdBlockDevice, RtcClock>, busy_since_us: Option<u64>,
         card: logger.card(),
         next_session: logger.next_session(),
         free_bytes: logger.free_bytes(),
-        // The capture side derives the stall from `busy_since_us`.
+        // The acquisition side derives the stall from `busy_since_us`.
         stalled_for_us: 0,
         longest_write_us: longest,
     };

@@ -2,29 +2,27 @@
 //! lock-free block queue, a snapshot of the writer's state, and the config file's result.
 
 use core::cell::Cell;
-use core::ptr::addr_of_mut;
 
 use embassy_sync::blocking_mutex::raw::CriticalSectionRawMutex;
 use embassy_sync::blocking_mutex::Mutex;
 use embassy_sync::channel::Channel;
 use heapless::spsc::{Consumer, Producer};
+use mb_firmware::acquisition::LoggerView;
 use mb_firmware::logger::{CardStatus, ConfigLoad};
-use mb_firmware::pipeline::LoggerView;
 use mb_firmware::queue::{BlockQueue, QueuedBlock};
+use static_cell::ConstStaticCell;
 
-/// The RAM block queue (`mb_firmware::queue::QUEUE_BLOCKS` blocks, sized in its README).
-static mut QUEUE: BlockQueue = BlockQueue::new();
+/// The RAM block queue (`mb_firmware::queue::QUEUE_BLOCKS` blocks, sized in its README). A
+/// `ConstStaticCell`, not a `StaticCell`: the queue is built at compile time (zeroed, in
+/// `.bss`), never on the stack, and `take` hands out its one `&'static mut`.
+static QUEUE: ConstStaticCell<BlockQueue> = ConstStaticCell::new(BlockQueue::new());
 
-/// Splits the queue into its two ends. Call once.
+/// Splits the queue into its two ends. Call once (a second call panics).
 pub fn split_queue() -> (
     Producer<'static, QueuedBlock>,
     Consumer<'static, QueuedBlock>,
 ) {
-    static TAKEN: Mutex<CriticalSectionRawMutex, Cell<bool>> = Mutex::new(Cell::new(false));
-    let first = TAKEN.lock(|taken| !taken.replace(true));
-    assert!(first, "block queue split twice");
-    // SAFETY: the flag above guarantees a single `&'static mut` to QUEUE ever exists.
-    unsafe { (*addr_of_mut!(QUEUE)).split() }
+    QUEUE.take().split()
 }
 
 /// The writer's state as of its last poll, plus when its current poll started (a stall).
@@ -51,7 +49,7 @@ pub fn publish_writer_state(state: WriterState) {
     WRITER.lock(|w| w.set(state));
 }
 
-/// The writer's view for the capture side, with the stall of a write still in progress.
+/// The writer's view for the acquisition side, with the stall of a write still in progress.
 pub fn logger_view(now_us: u64) -> LoggerView {
     let state = WRITER.lock(|w| w.get());
     let mut view = state.view;
@@ -61,7 +59,7 @@ pub fn logger_view(now_us: u64) -> LoggerView {
     view
 }
 
-/// The config file read at each mount, from the writer to the capture side.
+/// The config file read at each mount, from the writer to the acquisition side.
 pub static CONFIG: Channel<CriticalSectionRawMutex, ConfigLoad, 1> = Channel::new();
 
 /// Set by the acquisition loop when it queued blocks, so an idle writer wakes at once.

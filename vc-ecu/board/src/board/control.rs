@@ -1,6 +1,6 @@
 //! The 20 ms control task: one loop owns the `vc-ecu` logic, the CAN controller and every
 //! actuator, so no state is shared between tasks. CAN frames are handed to the logic as they
-//! arrive; every tick the capture queues are drained, the logic steps once and its outputs are
+//! arrive; every tick the input-capture queues are drained, the logic steps once and its outputs are
 //! applied.
 
 use embassy_futures::select::{select, Either};
@@ -14,7 +14,8 @@ use scooter_bus::{IgnitionRelay, TssSource};
 use vc_ecu::params::CONTROL_PERIOD_US;
 use vc_ecu::{Inputs, Mecu, MecuConfig, Outputs, SpeedInput};
 
-use super::capture::{self, Input};
+use super::input_capture::{self, Input};
+use super::log::{self, CanBusLog, FailSafeLog};
 use super::persist;
 use super::tss_out::TssPwm;
 
@@ -43,10 +44,17 @@ fn speed_input(input: Input) -> SpeedInput {
 }
 
 pub async fn run(mut io: Io<'_>) -> ! {
+    let class4_latched = persist::class4_latched_at_boot();
+    log::info!(
+        "control loop starts, class 4 latched: {=bool}",
+        class4_latched
+    );
     let mut mecu = Mecu::new(MecuConfig {
-        class4_latched: persist::class4_latched_at_boot(),
+        class4_latched,
         ..MecuConfig::default()
     });
+    let mut fail_safe_log = FailSafeLog::new();
+    let mut can_log = CanBusLog::new();
     let mut ticker = Ticker::every(CONTROL_PERIOD);
     io.watchdog.unleash();
     loop {
@@ -56,7 +64,7 @@ pub async fn run(mut io: Io<'_>) -> ! {
                 for input in [Input::WheelA, Input::WheelB, Input::Tss] {
                     // Lost edges (queue overrun) need no report: the next width spans two
                     // pulses, which the logic's plausibility checks see.
-                    for ticks in capture::drain(input).timestamps {
+                    for ticks in input_capture::drain(input).timestamps {
                         mecu.on_wheel_edge(now_us, speed_input(input), ticks);
                     }
                 }
@@ -65,6 +73,8 @@ pub async fn run(mut io: Io<'_>) -> ! {
                 };
                 let outputs = mecu.step(now_us, &inputs);
                 apply(&mut io, &outputs);
+                fail_safe_log.update(outputs.status.class, outputs.status.active_errors);
+                can_log.update(io.can.properties());
                 if mecu.watchdog_may_be_fed(now_us) {
                     io.watchdog.pet();
                 }

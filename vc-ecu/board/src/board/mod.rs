@@ -1,8 +1,9 @@
 //! Bare-metal part of the binary (STM32G431KB). The pin map is in the crate README.
 
-mod capture;
 mod clocks;
 mod control;
+mod input_capture;
+mod log;
 mod persist;
 mod tss_out;
 
@@ -12,7 +13,6 @@ use embassy_stm32::can::{self, CanConfigurator};
 use embassy_stm32::gpio::{Input, Level, Output, Pull, Speed};
 use embassy_stm32::wdg::IndependentWatchdog;
 use embassy_stm32::{bind_interrupts, peripherals};
-use panic_halt as _;
 
 /// Bus bit rate (docs/design.md §2; the DBC documents the same).
 const CAN_BITRATE: u32 = 500_000;
@@ -22,7 +22,7 @@ const WATCHDOG_TIMEOUT_US: u32 = 100_000;
 bind_interrupts!(struct Irqs {
     FDCAN1_IT0 => can::IT0InterruptHandler<peripherals::FDCAN1>;
     FDCAN1_IT1 => can::IT1InterruptHandler<peripherals::FDCAN1>;
-    TIM2 => capture::CaptureHandler;
+    TIM2 => input_capture::CaptureHandler;
 });
 
 #[embassy_executor::main]
@@ -32,6 +32,7 @@ async fn main(_spawner: Spawner) {
     // Safe state first: relay open (engine off) and original TSS until the logic decides.
     let ignition_relay = Output::new(p.PB0, Level::Low, Speed::Low);
     let tss_select = Output::new(p.PB7, Level::Low, Speed::Low);
+    log::info!("vc-ecu-board {=str}: boot", env!("CARGO_PKG_VERSION"));
 
     let mut can = CanConfigurator::new(p.FDCAN1, p.PA11, p.PA12, Irqs);
     can.set_bitrate(CAN_BITRATE);
@@ -47,7 +48,7 @@ async fn main(_spawner: Spawner) {
     );
     let can = can.into_normal_mode();
 
-    let _capture = capture::start(p.TIM2, p.PA0, p.PA1, p.PA9);
+    let _input_capture = input_capture::start(p.TIM2, p.PA0, p.PA1, p.PA9);
 
     let tss_pwm = tss_out::TssPwm::new(p.TIM3, p.PA6);
     let brake_switch = Input::new(p.PB6, Pull::Down);

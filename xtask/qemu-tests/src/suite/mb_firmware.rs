@@ -38,7 +38,7 @@ pub static TESTS: &[TargetTest] = &[
         run: records_reach_the_queue_as_readable_blocks,
     },
     TargetTest {
-        name: "mb_firmware::pipeline::full_load_second_drops_nothing",
+        name: "mb_firmware::acquisition::full_load_second_drops_nothing",
         run: full_load_second_drops_nothing,
     },
 ];
@@ -257,7 +257,7 @@ fn records_reach_the_queue_as_readable_blocks() {
 
 fn full_load_second_drops_nothing() {
     let mut queue = BlockQueue::new();
-    let c = cost::capture_full_load(&mut crate::NoMeter, &mut queue, 1);
+    let c = cost::acquisition_full_load(&mut crate::NoMeter, &mut queue, 1);
     assert_eq!(c.dropped, 0, "{c:?}");
     let expected = u64::from(cost::FULL_LOAD_RECORDS_PER_S);
     assert!(

@@ -24,7 +24,7 @@ use embassy_sync::blocking_mutex::Mutex;
 use heapless::{Deque, Vec};
 use mb_firmware::time::MonotonicExtender;
 
-/// Capture tick rate: the logic's engine decoders take microseconds.
+/// Input-capture tick rate: the logic's engine decoders take microseconds.
 pub const TICK_HZ: u32 = 1_000_000;
 /// Queue depth per input. The busiest input is the 24-1 crank wheel: 4 kHz at 10 000 rpm, so
 /// 4 edges per 1 ms drain; 64 covers a 15 ms hiccup of the acquisition loop.
@@ -146,7 +146,7 @@ impl Handler<Tim2Interrupt> for CaptureHandler {
     }
 }
 
-/// The running capture timer and its pins; dropping it would stop the timer clock.
+/// The running input-capture timer and its pins; dropping it would stop the timer clock.
 pub struct EngineCapture<'d> {
     _timer: Timer<'d, TIM2>,
     _crank: CapturePin<'d, TIM2, Ch1>,

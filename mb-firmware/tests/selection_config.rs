@@ -1,7 +1,7 @@
 //! CAN selection (filters, prescalers) and the config-file parser.
 
-use mb_firmware::capture::*;
 use mb_firmware::config::{self, ConfigErrorKind};
+use mb_firmware::selection::*;
 
 fn std_id(raw: u32) -> CanId {
     CanId::standard(raw)

@@ -1,13 +1,12 @@
-//! The capture side of the box: inputs (CAN frames, crank teeth, injector and
+//! The box's acquisition side: inputs (CAN frames, crank teeth, injector and
 //! ignition edges, IMU samples, battery ADC) -> mb-log records -> [`Recorder`].
 //! Also the bus protocol: start/stop from `HMI_Command`, RTC set from
 //! `HMI_RtcSet`, and `MB_Status` / `MB_Stats` at their DBC periods.
 //!
-//! On the board, `Capture` runs at interrupt priority and the
+//! On the board, [`Acquisition`] runs at interrupt priority and the
 //! [`crate::logger::Logger`] in thread mode; they share only the block queue
 //! and a [`LoggerView`] snapshot (copied under a critical section).
 
-use crate::capture::{CanId, CanSelection};
 use crate::config::{Config, ConfigError};
 use crate::engine::{
     ignition_event, BatteryDivider, CrankDecoder, InjectionDecoder, ToothOutcome, TriggerWheel,
@@ -16,6 +15,7 @@ use crate::imu::{ComplementaryFilter, ImuSample as ImuInput};
 use crate::logger::{CardStatus, ConfigLoad};
 use crate::queue::BlockSink;
 use crate::recorder::{Recorder, SplitPolicy, StopReason};
+use crate::selection::{CanId, CanSelection};
 use crate::time::{RtcSyncSchedule, UtcClock};
 use mb_log::{
     rtc_source, BatteryVoltage, CanFrame, EngineSpeed, Event, EventCode, FileHeader, IgnitionEvent,
@@ -35,7 +35,7 @@ pub mod hmi_event {
     pub const CRUISE: u32 = 3;
 }
 
-/// What the capture side needs to know about the SD writer.
+/// What the acquisition side needs to know about the SD writer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LoggerView {
     pub card: CardStatus,
@@ -58,15 +58,16 @@ pub struct Outputs {
 
 /// Counters for tests and status.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct CaptureStats {
+pub struct AcquisitionStats {
     pub can_seen: u64,
     pub can_kept: u64,
     pub start_refused: u32,
 }
 
-/// The capture side.
+/// The acquisition side: every input of the box becomes a record (or is dropped by CAN
+/// selection or a configured rate), and the bus protocol runs here.
 #[derive(Debug)]
-pub struct Capture {
+pub struct Acquisition {
     recorder: Recorder,
     config: Config,
     selection: CanSelection,
@@ -92,7 +93,7 @@ pub struct Capture {
     next_status_us: u64,
     next_stats_us: u64,
     rtc_written: Option<(u32, u16)>,
-    stats: CaptureStats,
+    stats: AcquisitionStats,
     calibration: mb_log::Calibration,
     engine_window: EngineWindow,
     next_engine_us: u64,
@@ -111,10 +112,10 @@ struct EngineWindow {
     last_engine_us: u64,
 }
 
-impl Capture {
+impl Acquisition {
     pub fn new(template: FileHeader, wheel: TriggerWheel, clock: UtcClock) -> Self {
         let config = Config::default();
-        let mut c = Capture {
+        let mut c = Acquisition {
             recorder: Recorder::new(template, split_policy(&config)),
             selection: CanSelection::new(&config.can).unwrap_or_default(),
             config,
@@ -139,7 +140,7 @@ impl Capture {
             next_status_us: 0,
             next_stats_us: 0,
             rtc_written: None,
-            stats: CaptureStats::default(),
+            stats: AcquisitionStats::default(),
             calibration: template.calibration,
             engine_window: EngineWindow::default(),
             next_engine_us: 0,
@@ -157,7 +158,7 @@ impl Capture {
     pub fn config(&self) -> &Config {
         &self.config
     }
-    pub fn stats(&self) -> CaptureStats {
+    pub fn stats(&self) -> AcquisitionStats {
         self.stats
     }
     pub fn crank(&self) -> &CrankDecoder {

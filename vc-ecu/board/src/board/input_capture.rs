@@ -18,7 +18,7 @@ use embassy_sync::blocking_mutex::raw::CriticalSectionRawMutex;
 use embassy_sync::blocking_mutex::Mutex;
 use heapless::{Deque, Vec};
 
-/// Capture timer tick rate: the logic's wheel-speed equation assumes 1 MHz ticks.
+/// Input-capture timer tick rate: the logic's wheel-speed equation assumes 1 MHz ticks.
 pub const TICK_HZ: u32 = 1_000_000;
 /// Queue depth per input: a front sensor gives ~9 edges per 20 ms at 45 km/h, the TSS (52 pulses per
 /// wheel revolution) ~9 too; 64 leaves room for several late control cycles.
@@ -89,7 +89,7 @@ impl Handler<Tim2Interrupt> for CaptureHandler {
     }
 }
 
-/// The running capture timer and its pins; dropping it would stop the timer clock.
+/// The running input-capture timer and its pins; dropping it would stop the timer clock.
 pub struct WheelCapture<'d> {
     _timer: Timer<'d, TIM2>,
     _wheel_a: CapturePin<'d, TIM2, Ch1>,
