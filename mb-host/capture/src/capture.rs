@@ -19,8 +19,8 @@ use mb_firmware::recorder::{Recorder, SplitPolicy, StopReason};
 use mb_firmware::selection::CanSelection;
 use mb_firmware::time::RtcSyncSchedule;
 use mb_log::{
-    rtc_source, CanFrame, Direction, Dropped, Event, EventCode, FileHeader, FirmwareVersion,
-    Record, RecordKind, RtcAnchor, RtcSync,
+    rtc_source, Dropped, Event, EventCode, FileHeader, FirmwareVersion, Record, RecordKind,
+    RtcAnchor, RtcSync,
 };
 
 use crate::clock::{self, HwClockMapper};
@@ -184,35 +184,23 @@ impl Recording {
     pub fn on_frame(&mut self, t_us: u64, rx: &Received) {
         self.stats.frames_received += 1;
         self.on_drop_counter(t_us, rx.kernel_drops);
-        let f = &rx.frame;
-        if f.error() {
+        let f = rx.frame;
+        if f.error {
             self.stats.error_frames += 1;
             let d = &f.data;
             self.emit(
                 t_us,
                 RecordKind::Event(Event {
                     code: EventCode::Other(host_event::CAN_ERROR),
-                    arg0: f.id(),
+                    arg0: f.id,
                     arg1: u32::from_le_bytes([d[1], d[2], d[3], d[4]]),
                 }),
             );
-        } else if !filter::keep(&mut self.selection, f.id(), f.extended(), t_us) {
+        } else if !filter::keep(&mut self.selection, f.id, f.extended, t_us) {
             self.stats.frames_filtered += 1;
             return;
         }
-        let mut frame = CanFrame {
-            id: f.id(),
-            // Error class bits above 0x7FF only fit the 29-bit field.
-            extended: f.extended() || (f.error() && f.id() > 0x7FF),
-            rtr: f.rtr(),
-            error: f.error(),
-            direction: Direction::Rx,
-            dlc: f.dlc,
-            data: [0; 8],
-        };
-        let n = f.len();
-        frame.data[..n].copy_from_slice(&f.data[..n]);
-        self.emit(t_us, RecordKind::Can(frame));
+        self.emit(t_us, RecordKind::Can(f));
         self.stats.frames_logged += 1;
     }
 
@@ -530,7 +518,7 @@ pub fn run(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<CaptureStats, Ca
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::socket::{RawFrame, CAN_EFF_FLAG, CAN_ERR_FLAG};
+    use crate::socket::{self, CAN_EFF_FLAG, CAN_ERR_FLAG};
     use mb_log::{decode_all, RecordKind};
 
     fn temp_dir(name: &str) -> PathBuf {
@@ -558,11 +546,7 @@ mod tests {
 
     fn rx(can_id: u32, dlc: u8, byte: u8, drops: u32) -> Received {
         Received {
-            frame: RawFrame {
-                can_id,
-                dlc,
-                data: [byte; 8],
-            },
+            frame: socket::frame(can_id, dlc, [byte; 8]),
             software_ns: None,
             hardware_ns: None,
             kernel_drops: drops,

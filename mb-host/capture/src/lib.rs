@@ -10,6 +10,10 @@
 //!   clock, with optional id filter, speed, loop and E2E (alive counter + CRC) rewriting.
 //! - [`filter`], [`clock`], [`sink`], [`socket`]: the pieces, socket-free ones unit-tested.
 //!
+//! Frames are the log codec's `mb_log::CanFrame` throughout: [`socket`] turns `struct can_frame`
+//! bytes into one and back, capture logs it as it is, replay gets it from a loaded ride's
+//! `mb_rides::HostFrame` (`CanFrame::try_from`, classic frames only).
+//!
 //! The real-kernel tests (vcan under QEMU) are in `vmtest/` (see README.md).
 
 pub mod capture;

@@ -15,17 +15,19 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use mb_log::CanFrame;
 use mb_rides::{Record, Session, Timed};
 use scooter_bus::{e2e, meta};
 
 use crate::filter::IdFilter;
-use crate::socket::{RawFrame, Sender, CAN_EFF_FLAG, CAN_RTR_FLAG};
+use crate::socket::Sender;
 
-/// A frame to send and its log time (µs; the box's monotonic clock, or candump time).
+/// A frame to send and its log time (µs; the box's monotonic clock, or candump time). The
+/// frame keeps its logged direction; on the bus it is sent either way.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ReplayFrame {
     pub t_us: u64,
-    pub frame: RawFrame,
+    pub frame: CanFrame,
 }
 
 /// Why a recorded frame is not sent.
@@ -52,28 +54,11 @@ pub fn item(timed: &Timed) -> Option<Item> {
     if f.error {
         return Some(Item::Skipped(Skip::ErrorFrame));
     }
-    if f.fd || f.len > 8 {
+    let Ok(frame) = CanFrame::try_from(f) else {
         return Some(Item::Skipped(Skip::CanFd));
-    }
-    let mut can_id = f.id;
-    if f.extended {
-        can_id |= CAN_EFF_FLAG;
-    }
-    if f.rtr {
-        can_id |= CAN_RTR_FLAG;
-    }
-    let mut data = [0u8; 8];
-    let payload = f.payload();
-    data[..payload.len()].copy_from_slice(payload);
+    };
     let t_us = timed.mono_us.unwrap_or(timed.time_ns / 1000);
-    Some(Item::Frame(ReplayFrame {
-        t_us,
-        frame: RawFrame {
-            can_id,
-            dlc: f.dlc(),
-            data,
-        },
-    }))
+    Some(Item::Frame(ReplayFrame { t_us, frame }))
 }
 
 /// Replay items of a session in log order.
@@ -197,18 +182,18 @@ impl E2eRewriter {
     /// Rewrite the frame if it is an E2E-protected message of the DBC (standard id, at least
     /// the counter and CRC bytes). The first frame of an id keeps its recorded counter; each
     /// later one gets the previous + 1 (mod 16). Returns whether the frame was changed.
-    pub fn apply(&mut self, frame: &mut RawFrame) -> bool {
-        if frame.extended() || frame.rtr() || frame.error() {
+    pub fn apply(&mut self, frame: &mut CanFrame) -> bool {
+        if frame.extended || frame.rtr || frame.error {
             return false;
         }
-        let id = frame.id();
+        let id = frame.id;
         let Some(index) = meta::MESSAGES
             .iter()
             .position(|m| u32::from(m.id) == id && m.e2e)
         else {
             return false;
         };
-        let len = frame.len();
+        let len = frame.data_len();
         if len < 2 {
             return false;
         }
@@ -345,7 +330,7 @@ pub fn run(
                     continue;
                 }
             };
-            let (id, ext) = (rf.frame.id(), rf.frame.extended());
+            let (id, ext) = (rf.frame.id, rf.frame.extended);
             if !opts.filters.is_empty() && !opts.filters.iter().any(|f| f.matches(id, ext)) {
                 summary.filtered += 1;
                 continue;
@@ -382,6 +367,7 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mb_log::Direction;
     use scooter_bus::messages::{HmiCommand, TpsPosition};
 
     #[test]
@@ -453,14 +439,8 @@ mod tests {
         assert_eq!(l.mean_ns(), 22_200_000 / 5);
     }
 
-    fn raw(id: u16, payload: &[u8]) -> RawFrame {
-        let mut data = [0u8; 8];
-        data[..payload.len()].copy_from_slice(payload);
-        RawFrame {
-            can_id: u32::from(id),
-            dlc: payload.len() as u8,
-            data,
-        }
+    fn raw(id: u16, payload: &[u8]) -> CanFrame {
+        CanFrame::new(u32::from(id), false, payload, Direction::Rx).unwrap()
     }
 
     /// A log whose counters restart (a loop), jump (filtered frames) and whose CRCs are stale:
@@ -507,16 +487,11 @@ mod tests {
         let hmi_id = HmiCommand::SPEC.id;
         let mut frames = [
             raw(0x7FE, &[1, 2, 3]),
-            RawFrame {
-                can_id: u32::from(hmi_id) | CAN_EFF_FLAG,
-                dlc: 8,
-                data: [5; 8],
-            },
+            CanFrame::new(u32::from(hmi_id), true, &[5; 8], Direction::Rx).unwrap(),
             raw(hmi_id, &[9]),
-            RawFrame {
-                can_id: u32::from(hmi_id) | CAN_RTR_FLAG,
-                dlc: 8,
-                data: [0; 8],
+            CanFrame {
+                rtr: true,
+                ..raw(hmi_id, &[0; 8])
             },
         ];
         let before = frames;

@@ -1,5 +1,5 @@
 //! The SocketCAN side: interface checks, a receive socket with kernel timestamps and the
-//! kernel's drop counter, and raw frame send/parse.
+//! kernel's drop counter, and `struct can_frame` bytes to and from the log's [`CanFrame`].
 
 use std::io;
 use std::io::IoSliceMut;
@@ -8,6 +8,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use nix::sys::socket::{recvmsg, setsockopt, sockopt, ControlMessageOwned, MsgFlags};
+use mb_log::{CanFrame, Direction};
 use socketcan::{CanFilter, CanSocket, Socket, SocketOptions};
 
 /// `struct can_frame` is 16 bytes: can_id (u32, host order), len, pad, res0, len8_dlc, data[8].
@@ -20,78 +21,65 @@ pub const CAN_SFF_MASK: u32 = 0x7FF;
 const ARPHRD_CAN: u32 = 280;
 const IFF_UP: u32 = 0x1;
 
-/// A classic CAN frame as the kernel passes it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct RawFrame {
-    /// Identifier with the EFF/RTR/ERR flag bits (SocketCAN `can_id`).
-    pub can_id: u32,
-    /// Wire DLC 0..=15 (9..=15 only when the controller reports `len8_dlc`).
-    pub dlc: u8,
-    pub data: [u8; 8],
+/// A classic frame from SocketCAN's `can_id` word (EFF/RTR/ERR flags in the top bits), the
+/// wire DLC (0..=15; 9..=15 only when the controller reports `len8_dlc`) and the data bytes,
+/// as received (`Direction::Rx`). Data bytes beyond the DLC are zeroed; an error frame keeps
+/// its class bits as the id (bits above 0x7FF only fit the 29-bit field, so it is then marked
+/// extended).
+pub fn frame(can_id: u32, dlc: u8, data: [u8; 8]) -> CanFrame {
+    let error = can_id & CAN_ERR_FLAG != 0;
+    let eff = can_id & CAN_EFF_FLAG != 0;
+    let id = if eff || error {
+        can_id & CAN_EFF_MASK
+    } else {
+        can_id & CAN_SFF_MASK
+    };
+    let mut frame = CanFrame {
+        id,
+        extended: eff || (error && id > CAN_SFF_MASK),
+        rtr: can_id & CAN_RTR_FLAG != 0,
+        error,
+        direction: Direction::Rx,
+        dlc: dlc.min(15),
+        data: [0; 8],
+    };
+    let n = frame.data_len();
+    frame.data[..n].copy_from_slice(&data[..n]);
+    frame
 }
 
-impl RawFrame {
-    pub fn extended(&self) -> bool {
-        self.can_id & CAN_EFF_FLAG != 0
+/// Parse `struct can_frame` bytes; None if shorter than [`CAN_MTU`] or the length is above 8
+/// (a CAN FD frame).
+pub fn parse(bytes: &[u8]) -> Option<CanFrame> {
+    let b: &[u8; CAN_MTU] = bytes.get(..CAN_MTU)?.try_into().ok()?;
+    let can_id = u32::from_ne_bytes([b[0], b[1], b[2], b[3]]);
+    let len = b[4];
+    if len > 8 {
+        return None;
     }
-    pub fn rtr(&self) -> bool {
-        self.can_id & CAN_RTR_FLAG != 0
-    }
-    pub fn error(&self) -> bool {
-        self.can_id & CAN_ERR_FLAG != 0
-    }
-    /// Identifier without flags (for error frames: the error class bits).
-    pub fn id(&self) -> u32 {
-        if self.extended() || self.error() {
-            self.can_id & CAN_EFF_MASK
-        } else {
-            self.can_id & CAN_SFF_MASK
-        }
-    }
-    /// Data bytes carried: 0 for RTR, else min(dlc, 8).
-    pub fn len(&self) -> usize {
-        if self.rtr() {
-            0
-        } else {
-            usize::from(self.dlc.min(8))
-        }
-    }
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
+    let len8_dlc = b[7];
+    let dlc = if len == 8 && (9..=15).contains(&len8_dlc) {
+        len8_dlc
+    } else {
+        len
+    };
+    let mut data = [0u8; 8];
+    data.copy_from_slice(&b[8..16]);
+    Some(frame(can_id, dlc, data))
+}
 
-    /// Parse `struct can_frame` bytes; None if shorter than [`CAN_MTU`] or the length is
-    /// above 8 (a CAN FD frame).
-    pub fn parse(bytes: &[u8]) -> Option<Self> {
-        let b: &[u8; CAN_MTU] = bytes.get(..CAN_MTU)?.try_into().ok()?;
-        let can_id = u32::from_ne_bytes([b[0], b[1], b[2], b[3]]);
-        let len = b[4];
-        if len > 8 {
-            return None;
-        }
-        let len8_dlc = b[7];
-        let dlc = if len == 8 && (9..=15).contains(&len8_dlc) {
-            len8_dlc
-        } else {
-            len
-        };
-        let mut data = [0u8; 8];
-        data.copy_from_slice(&b[8..16]);
-        Some(Self { can_id, dlc, data })
+/// `struct can_frame` bytes of a frame to send (unused data bytes zeroed; the direction is
+/// not part of the wire frame).
+pub fn to_bytes(frame: &CanFrame) -> [u8; CAN_MTU] {
+    let mut b = [0u8; CAN_MTU];
+    b[..4].copy_from_slice(&frame.id_word().to_ne_bytes());
+    b[4] = frame.dlc.min(8);
+    if frame.dlc > 8 {
+        b[7] = frame.dlc;
     }
-
-    /// `struct can_frame` bytes (unused data bytes zeroed).
-    pub fn to_bytes(&self) -> [u8; CAN_MTU] {
-        let mut b = [0u8; CAN_MTU];
-        b[..4].copy_from_slice(&self.can_id.to_ne_bytes());
-        b[4] = self.dlc.min(8);
-        if self.dlc > 8 {
-            b[7] = self.dlc;
-        }
-        let n = self.len();
-        b[8..8 + n].copy_from_slice(&self.data[..n]);
-        b
-    }
+    let data = frame.data();
+    b[8..8 + data.len()].copy_from_slice(data);
+    b
 }
 
 /// What `/sys/class/net/<iface>` says about an interface.
@@ -158,7 +146,7 @@ pub enum TimestampMode {
 /// One received frame with its timestamps and the socket's drop counter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Received {
-    pub frame: RawFrame,
+    pub frame: CanFrame,
     /// Kernel software receive time, realtime ns.
     pub software_ns: Option<i128>,
     /// Adapter hardware time, ns in the adapter's clock.
@@ -277,7 +265,7 @@ impl Receiver {
             }
         }
         let _ = iov;
-        match RawFrame::parse(buf.get(..bytes).unwrap_or(&[])) {
+        match parse(buf.get(..bytes).unwrap_or(&[])) {
             Some(frame) => Ok(Some(Received {
                 frame,
                 software_ns,
@@ -307,8 +295,8 @@ impl Sender {
 
     /// Send one frame; `ENOBUFS` (transmit queue full) is retried after a short pause, up to
     /// `patience`.
-    pub fn send(&self, frame: &RawFrame, patience: Duration) -> io::Result<()> {
-        let bytes = frame.to_bytes();
+    pub fn send(&self, frame: &CanFrame, patience: Duration) -> io::Result<()> {
+        let bytes = to_bytes(frame);
         let started = std::time::Instant::now();
         loop {
             match self.socket.as_raw_socket().send(&bytes) {
@@ -335,51 +323,41 @@ mod tests {
     use super::*;
 
     #[test]
-    fn raw_frame_round_trip() {
+    fn can_frame_bytes_round_trip() {
         let frames = [
-            RawFrame {
-                can_id: 0x123,
-                dlc: 3,
-                data: [1, 2, 3, 0, 0, 0, 0, 0],
-            },
-            RawFrame {
-                can_id: 0x18FF_0001 | CAN_EFF_FLAG,
-                dlc: 8,
-                data: [9; 8],
-            },
-            RawFrame {
-                can_id: 0x7FF | CAN_RTR_FLAG,
-                dlc: 4,
-                data: [0; 8],
-            },
-            RawFrame {
-                can_id: 0x100,
-                dlc: 15,
-                data: [0xAA; 8],
-            },
+            frame(0x123, 3, [1, 2, 3, 0, 0, 0, 0, 0]),
+            frame(0x18FF_0001 | CAN_EFF_FLAG, 8, [9; 8]),
+            frame(0x7FF | CAN_RTR_FLAG, 4, [0; 8]),
+            frame(0x100, 15, [0xAA; 8]),
         ];
         for f in frames {
-            let back = RawFrame::parse(&f.to_bytes()).unwrap();
-            assert_eq!(back, f);
+            assert_eq!(parse(&to_bytes(&f)), Some(f));
         }
-        assert_eq!(frames[2].len(), 0);
-        assert_eq!(frames[3].len(), 8);
-        assert_eq!(frames[1].id(), 0x18FF_0001);
-        assert!(RawFrame::parse(&[0; 15]).is_none());
-        let mut fd = frames[0].to_bytes();
+        assert_eq!(frames[2].data_len(), 0);
+        assert_eq!(frames[3].data_len(), 8);
+        assert_eq!((frames[1].id, frames[1].extended), (0x18FF_0001, true));
+        assert_eq!(to_bytes(&frames[1])[..4], (0x18FF_0001 | CAN_EFF_FLAG).to_ne_bytes());
+        assert!(parse(&[0; 15]).is_none());
+        let mut fd = to_bytes(&frames[0]);
         fd[4] = 12;
-        assert!(RawFrame::parse(&fd).is_none(), "CAN FD length");
+        assert!(parse(&fd).is_none(), "CAN FD length");
+    }
+
+    #[test]
+    fn bytes_beyond_the_dlc_are_zeroed() {
+        let f = frame(0x123, 2, [7; 8]);
+        assert_eq!(f.data, [7, 7, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(f, CanFrame::new(0x123, false, &[7, 7], Direction::Rx).unwrap());
     }
 
     #[test]
     fn error_frame_keeps_class_bits() {
-        let f = RawFrame {
-            can_id: CAN_ERR_FLAG | 0x0004 | 0x0040,
-            dlc: 8,
-            data: [0, 0x10, 0, 0, 0, 0, 0x80, 0],
-        };
-        assert!(f.error() && !f.extended());
-        assert_eq!(f.id(), 0x44);
+        let f = frame(CAN_ERR_FLAG | 0x0004 | 0x0040, 8, [0, 0x10, 0, 0, 0, 0, 0x80, 0]);
+        assert!(f.error && !f.extended);
+        assert_eq!(f.id, 0x44);
+        let wide = frame(CAN_ERR_FLAG | 0x0800, 8, [0; 8]);
+        assert!(wide.error && wide.extended, "class bits above 0x7FF");
+        assert_eq!(wide.id, 0x800);
     }
 
     #[test]

@@ -5,7 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use mb_capture::capture::{host_config_text, host_header, Recording, RecordingSetup};
-use mb_capture::socket::{RawFrame, Received};
+use mb_capture::socket::{self, Received};
 use mb_firmware::recorder::SplitPolicy;
 use mb_log::RtcAnchor;
 
@@ -51,11 +51,7 @@ fn per_frame_path_does_not_allocate() {
     };
     let mut rec = Recording::start(&setup, None, start).unwrap();
     let frame = |i: u64| Received {
-        frame: RawFrame {
-            can_id: 0x100 + (i % 0x600) as u32,
-            dlc: (i % 9) as u8,
-            data: [i as u8; 8],
-        },
+        frame: socket::frame(0x100 + (i % 0x600) as u32, (i % 9) as u8, [i as u8; 8]),
         software_ns: None,
         hardware_ns: None,
         kernel_drops: (i / 50_000) as u32,

@@ -18,8 +18,8 @@ use std::time::{Duration, Instant};
 
 use mb_capture::capture::host_event;
 use mb_capture::replay::{self, Item, Scheduler};
-use mb_capture::socket::{RawFrame, Sender, CAN_EFF_FLAG};
-use mb_rides::mb_log::{EventCode, RecordKind};
+use mb_capture::socket::{self, Sender, CAN_EFF_FLAG};
+use mb_rides::mb_log::{CanFrame, Direction, EventCode, RecordKind};
 use mb_rides::{Record, Session};
 
 type TestResult = Result<String, String>;
@@ -147,7 +147,7 @@ impl Capture {
 /// What a capture folder decodes to.
 #[derive(Default)]
 struct Decoded {
-    frames: Vec<(u64, RawFrame)>,
+    frames: Vec<(u64, CanFrame)>,
     dropped: u64,
     events: Vec<(u64, EventCode, u32, u32)>,
     issues: Vec<String>,
@@ -201,7 +201,7 @@ fn decode(dir: &Path) -> Result<Decoded, String> {
 
 /// A frame of the load pattern: DLC cycles 0..=8, ids cycle, the sequence number in the data
 /// (first 4 bytes when they fit, else the id carries it: DLC < 4 frames use id 0x100 + seq % 256).
-fn load_frame(seq: u64) -> RawFrame {
+fn load_frame(seq: u64) -> CanFrame {
     let dlc = (seq % 9) as u8;
     let mut data = [0u8; 8];
     let s = (seq as u32).to_le_bytes();
@@ -215,13 +215,13 @@ fn load_frame(seq: u64) -> RawFrame {
     } else {
         0x100 + (seq as u32 % 0x500)
     };
-    RawFrame { can_id, dlc, data }
+    socket::frame(can_id, dlc, data)
 }
 
 /// Nominal bit length on a 500 kbit/s bus (no stuff bits: a conservative, faster-than-real
 /// pace): standard 47 + 8 * DLC bits incl. EOF, extended +20, plus 3 bits interframe space.
-fn bus_us(f: &RawFrame) -> u64 {
-    let bits = 47 + 8 * u64::from(f.dlc.min(8)) + 3 + if f.extended() { 20 } else { 0 };
+fn bus_us(f: &CanFrame) -> u64 {
+    let bits = 47 + 8 * u64::from(f.dlc.min(8)) + 3 + if f.extended { 20 } else { 0 };
     bits * 2
 }
 
@@ -302,7 +302,7 @@ impl Load {
 }
 
 /// The captured frames must be exactly load frames 0..n in order.
-fn check_sequence(frames: &[(u64, RawFrame)], n: u64) -> Result<(), String> {
+fn check_sequence(frames: &[(u64, CanFrame)], n: u64) -> Result<(), String> {
     if frames.len() as u64 != n {
         return Err(format!("{} frames captured, {n} expected", frames.len()));
     }
@@ -317,7 +317,7 @@ fn check_sequence(frames: &[(u64, RawFrame)], n: u64) -> Result<(), String> {
 
 /// The captured frames must be load frames in sent order, possibly with holes; returns the
 /// number of holes (frames missing between captured ones).
-fn check_subsequence(frames: &[(u64, RawFrame)], sent: u64) -> Result<u64, String> {
+fn check_subsequence(frames: &[(u64, CanFrame)], sent: u64) -> Result<u64, String> {
     let mut next = 0u64;
     let mut missing = 0;
     for (i, (_, f)) in frames.iter().enumerate() {
@@ -402,9 +402,16 @@ fn percentile(sorted: &[u64], p: f64) -> u64 {
 
 fn test_replay_roundtrip(c: &Config, sample: &Path) -> TestResult {
     let session = only_session(sample)?;
-    let original: Vec<(u64, RawFrame)> = replay::items(&session)
+    // The capture receives every replayed frame, whichever way the box logged it.
+    let original: Vec<(u64, CanFrame)> = replay::items(&session)
         .filter_map(|i| match i {
-            Item::Frame(f) => Some((f.t_us, f.frame)),
+            Item::Frame(f) => Some((
+                f.t_us,
+                CanFrame {
+                    direction: Direction::Rx,
+                    ..f.frame
+                },
+            )),
             Item::Skipped(_) => None,
         })
         .collect();
@@ -601,11 +608,7 @@ fn test_overflow_accounting(c: &Config) -> TestResult {
     let (sent, _) = load.join()?;
     sleep_s(0.5);
     // The kernel reports the counter with the next frame received: send one marker.
-    let marker = RawFrame {
-        can_id: 0x7FF,
-        dlc: 1,
-        data: [0xAA, 0, 0, 0, 0, 0, 0, 0],
-    };
+    let marker = socket::frame(0x7FF, 1, [0xAA, 0, 0, 0, 0, 0, 0, 0]);
     Sender::open(&c.iface)
         .and_then(|s| s.send(&marker, Duration::from_secs(1)))
         .map_err(|e| e.to_string())?;
@@ -808,12 +811,12 @@ fn test_e2e_rewrite_loop(c: &Config, sample: &Path) -> TestResult {
     for (i, (_, f)) in d.frames.iter().enumerate() {
         let Some(k) = meta::MESSAGES
             .iter()
-            .position(|m| m.e2e && u32::from(m.id) == f.id() && !f.extended())
+            .position(|m| m.e2e && u32::from(m.id) == f.id && !f.extended)
         else {
             continue;
         };
         let spec = meta::MESSAGES[k];
-        let data = &f.data[..f.len()];
+        let data = &f.data[..f.data_len()];
         if !e2e::verify(spec.id, data) {
             return Err(format!("frame {i} ({}): CRC fails", spec.name));
         }

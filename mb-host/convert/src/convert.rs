@@ -691,7 +691,7 @@ impl<'t> McapOut<'t> {
         Ok(())
     }
 
-    fn can_raw(&mut self, t: u64, frame: &mb_rides::CanFrame) -> io::Result<()> {
+    fn can_raw(&mut self, t: u64, frame: &mb_rides::HostFrame) -> io::Result<()> {
         let channel = self.fixed_channel(topics::CAN_RAW)?;
         self.emit(channel, t, |b| topics::encode_can_raw(b, frame))
     }

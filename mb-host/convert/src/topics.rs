@@ -11,7 +11,7 @@ use serde_json::{json, Value};
 
 use mb_rides::scooter_bus::meta::MessageSpec;
 use mb_rides::semantic;
-use mb_rides::CanFrame;
+use mb_rides::HostFrame;
 
 use crate::json::{self, Obj};
 
@@ -384,7 +384,7 @@ fn can_raw_flags() -> &'static [Vec<u8>] {
 }
 
 /// Writes a `/can/raw` message.
-pub fn encode_can_raw(out: &mut Vec<u8>, frame: &CanFrame) {
+pub fn encode_can_raw(out: &mut Vec<u8>, frame: &HostFrame) {
     // Base64 of at most 64 payload bytes: 88 characters.
     let mut b64 = [0u8; 96];
     let n = base64::engine::general_purpose::STANDARD
@@ -634,7 +634,7 @@ mod tests {
     fn can_raw_writes_every_flag_combination() {
         for bits in 0..64u8 {
             let flag = |i: u8| bits & (1 << i) != 0;
-            let mut frame = CanFrame {
+            let mut frame = HostFrame {
                 id: 0x123,
                 extended: flag(0),
                 rtr: flag(1),
@@ -643,7 +643,7 @@ mod tests {
                 brs: flag(4),
                 esi: flag(5),
                 len: 2,
-                ..CanFrame::default()
+                ..HostFrame::default()
             };
             frame.data[..2].copy_from_slice(&[0xAB, 0xCD]);
             let mut out = Vec::new();
@@ -664,10 +664,10 @@ mod tests {
     #[test]
     fn can_layout_writes_every_dbc_signal_rounded_to_its_scale() {
         for spec in mb_rides::decode::messages() {
-            let mut frame = CanFrame {
+            let mut frame = HostFrame {
                 id: u32::from(spec.id),
                 len: 8,
-                ..CanFrame::default()
+                ..HostFrame::default()
             };
             // Varied bytes so that scaled signals get fractional values.
             for (i, b) in frame.data[..8].iter_mut().enumerate() {

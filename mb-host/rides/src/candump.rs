@@ -15,7 +15,7 @@
 use std::fmt::Write as _;
 use std::io::BufRead;
 
-use crate::frame::{CanFrame, Direction, Interface};
+use crate::frame::{Direction, HostFrame, Interface};
 
 /// CAN_EFF_FLAG, CAN_RTR_FLAG, CAN_ERR_FLAG from linux/can.h.
 const CAN_EFF_FLAG: u32 = 0x8000_0000;
@@ -35,7 +35,7 @@ pub struct CandumpRecord {
     pub offset: u64,
     /// Nanoseconds since the Unix epoch (UTC), from the `(sec.usec)` stamp.
     pub time_ns: u64,
-    pub frame: CanFrame,
+    pub frame: HostFrame,
 }
 
 /// Why a line did not parse.
@@ -136,10 +136,10 @@ fn hex_nibble(b: u8) -> Option<u8> {
 }
 
 /// Parses `ID#DATA`, `ID#R[len]`, `ID##FDATA` as can-utils' `parse_canframe` does.
-pub fn parse_frame(text: &str) -> Result<CanFrame, &'static str> {
+pub fn parse_frame(text: &str) -> Result<HostFrame, &'static str> {
     let (id_text, body) = text.split_once('#').ok_or("missing '#' in frame")?;
     let raw_id = u32::from_str_radix(id_text, 16).map_err(|_| "bad CAN id")?;
-    let mut frame = CanFrame::default();
+    let mut frame = HostFrame::default();
     match id_text.len() {
         3 => {
             if raw_id > CAN_SFF_MASK {
@@ -216,7 +216,7 @@ pub fn parse_frame(text: &str) -> Result<CanFrame, &'static str> {
         *slot = value;
         len += 1;
     }
-    if fd && !CanFrame::is_valid_fd_len(len) {
+    if fd && !HostFrame::is_valid_fd_len(len) {
         return Err("CAN FD payload length is not a valid DLC length");
     }
     frame.len = len as u8;
@@ -240,7 +240,7 @@ fn parse_len8_dlc(text: &[u8]) -> Result<u8, &'static str> {
 }
 
 /// Formats one frame as a candump log line (no trailing newline), as `candump -L` writes it.
-pub fn format_line(out: &mut String, time_ns: u64, frame: &CanFrame) {
+pub fn format_line(out: &mut String, time_ns: u64, frame: &HostFrame) {
     let sec = time_ns / 1_000_000_000;
     let usec = (time_ns % 1_000_000_000) / 1_000;
     let _ = write!(out, "({sec:010}.{usec:06}) {} ", frame.interface_or("can0"));
@@ -273,7 +273,7 @@ pub fn format_line(out: &mut String, time_ns: u64, frame: &CanFrame) {
 }
 
 /// Keeps the RTR flag out of callers that only want the linux `can_id` word.
-pub fn linux_can_id(frame: &CanFrame) -> u32 {
+pub fn linux_can_id(frame: &HostFrame) -> u32 {
     let mut id = frame.id;
     if frame.extended {
         id |= CAN_EFF_FLAG;

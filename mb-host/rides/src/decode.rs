@@ -3,7 +3,7 @@
 
 use scooter_bus::meta::{self, MessageSpec, SignalValue, Signals};
 
-use crate::frame::CanFrame;
+use crate::frame::HostFrame;
 
 /// A frame decoded against the DBC.
 #[derive(Debug, Clone)]
@@ -80,7 +80,7 @@ impl std::fmt::Debug for SignalValues {
 }
 
 /// The DBC message a frame belongs to, if any: standard-id data frames only.
-pub fn message_spec(frame: &CanFrame) -> Option<&'static MessageSpec> {
+pub fn message_spec(frame: &HostFrame) -> Option<&'static MessageSpec> {
     if frame.extended || frame.rtr || frame.error || frame.fd {
         return None;
     }
@@ -89,7 +89,7 @@ pub fn message_spec(frame: &CanFrame) -> Option<&'static MessageSpec> {
 
 /// Decodes a frame into message name and physical signal values. `None` for frames the DBC
 /// does not describe or that are too short for their message.
-pub fn decode(frame: &CanFrame) -> Option<DecodedMessage> {
+pub fn decode(frame: &HostFrame) -> Option<DecodedMessage> {
     let spec = message_spec(frame)?;
     let payload = frame.payload();
     let values = spec.decode_signals(payload).ok()?;
@@ -118,7 +118,7 @@ mod tests {
     fn signal_lookup_matches_iteration_for_every_message() {
         for spec in messages() {
             let data: Vec<u8> = (0..spec.len).map(|i| 0x5A ^ i.wrapping_mul(37)).collect();
-            let frame = CanFrame::classic(u32::from(spec.id), false, &data);
+            let frame = HostFrame::classic(u32::from(spec.id), false, &data);
             let msg = decode(&frame).expect("DBC message decodes");
             let all: Vec<SignalValue> = msg.signals.iter().collect();
             assert_eq!(all.len(), spec.signals.len(), "{}", spec.name);

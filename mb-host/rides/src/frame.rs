@@ -1,4 +1,12 @@
 //! One CAN frame as the host sees it, whatever the source (measurement-box log or candump).
+//!
+//! [`HostFrame`] carries what a classic log frame ([`mb_log::CanFrame`]) cannot: CAN FD
+//! (up to 64 bytes, BRS/ESI), the interface it was seen on, and an unknown direction. A box
+//! log's frame converts without loss (`HostFrame::from(&log_frame)`); a classic host frame
+//! converts back (`mb_log::CanFrame::try_from(&host_frame)`, the frame `mb-host replay`
+//! sends).
+
+pub use mb_log::Direction;
 
 /// Linux IFNAMSIZ is 16 including the terminating NUL.
 const INTERFACE_CAP: usize = 15;
@@ -32,24 +40,9 @@ impl Interface {
     }
 }
 
-/// Which way the frame went, when the source knows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Direction {
-    Rx,
-    Tx,
-}
-
-impl Direction {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Direction::Rx => "rx",
-            Direction::Tx => "tx",
-        }
-    }
-}
-
+/// A CAN frame from any source the host reads (box log, candump; classic or FD).
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct CanFrame {
+pub struct HostFrame {
     /// 11- or 29-bit identifier (flags stripped).
     pub id: u32,
     pub extended: bool,
@@ -65,12 +58,13 @@ pub struct CanFrame {
     /// Raw DLC 9..15 of a classic frame carrying 8 bytes (`len8_dlc`), if the source kept it.
     pub raw_dlc: Option<u8>,
     pub data: [u8; 64],
+    /// Which way the frame went, when the source knows.
     pub direction: Option<Direction>,
     /// Empty when the source has one bus only (the measurement box).
     pub interface: Interface,
 }
 
-impl Default for CanFrame {
+impl Default for HostFrame {
     fn default() -> Self {
         Self {
             id: 0,
@@ -89,7 +83,7 @@ impl Default for CanFrame {
     }
 }
 
-impl CanFrame {
+impl HostFrame {
     /// A classic data frame.
     pub fn classic(id: u32, extended: bool, payload: &[u8]) -> Self {
         let mut frame = Self {
@@ -140,5 +134,88 @@ impl CanFrame {
         } else {
             self.interface.as_str()
         }
+    }
+}
+
+impl From<&mb_log::CanFrame> for HostFrame {
+    /// A box log's frame: classic, direction known, no interface (the box has one bus).
+    fn from(c: &mb_log::CanFrame) -> Self {
+        let mut frame = HostFrame::classic(c.id, c.extended, c.data());
+        frame.rtr = c.rtr;
+        frame.error = c.error;
+        if c.rtr {
+            frame.len = c.dlc.min(8);
+        }
+        if c.dlc > 8 {
+            frame.raw_dlc = Some(c.dlc);
+        }
+        frame.direction = Some(c.direction);
+        frame
+    }
+}
+
+/// A CAN FD frame (or one longer than 8 bytes) has no classic log frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NotClassic;
+
+impl TryFrom<&HostFrame> for mb_log::CanFrame {
+    type Error = NotClassic;
+
+    /// The classic frame (id, flags, wire DLC, data; an unknown direction becomes `Rx`). The
+    /// interface is not part of a log frame and is dropped.
+    fn try_from(f: &HostFrame) -> Result<Self, NotClassic> {
+        if f.fd || f.len > 8 {
+            return Err(NotClassic);
+        }
+        let mut data = [0u8; 8];
+        let payload = f.payload();
+        data[..payload.len()].copy_from_slice(payload);
+        Ok(mb_log::CanFrame {
+            id: f.id,
+            extended: f.extended,
+            rtr: f.rtr,
+            error: f.error,
+            direction: f.direction.unwrap_or_default(),
+            dlc: f.dlc(),
+            data,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_frames_round_trip_through_host_frames() {
+        let log = [
+            mb_log::CanFrame::new(0x123, false, &[1, 2, 3], Direction::Tx).unwrap(),
+            mb_log::CanFrame::new(0x18FF_0001, true, &[9; 8], Direction::Rx).unwrap(),
+            mb_log::CanFrame {
+                rtr: true,
+                dlc: 4,
+                ..mb_log::CanFrame::new(0x7FF, false, &[], Direction::Rx).unwrap()
+            },
+            mb_log::CanFrame {
+                dlc: 15,
+                ..mb_log::CanFrame::new(0x100, false, &[0xAA; 8], Direction::Rx).unwrap()
+            },
+            mb_log::CanFrame {
+                error: true,
+                ..mb_log::CanFrame::new(0x44, false, &[0, 0x10, 0, 0, 0, 0, 0x80, 0], Direction::Rx)
+                    .unwrap()
+            },
+        ];
+        for c in log {
+            let host = HostFrame::from(&c);
+            assert_eq!(host.direction, Some(c.direction));
+            assert_eq!(mb_log::CanFrame::try_from(&host), Ok(c));
+        }
+        let fd = HostFrame {
+            fd: true,
+            len: 12,
+            ..HostFrame::default()
+        };
+        assert_eq!(mb_log::CanFrame::try_from(&fd), Err(NotClassic));
     }
 }

@@ -23,6 +23,10 @@
 //! - [`decode`]: DBC decoding through `scooter-bus`.
 //! - [`semantic`]: velocity, throttle, ECU state, engine, injection, ignition, IMU, events.
 //! - [`candump`]: can-utils log files, read and written.
+//! - [`HostFrame`]: a CAN frame from any source (classic or FD, with its interface); box logs'
+//!   [`mb_log::CanFrame`]s convert into it (`From`) and classic ones back (`TryFrom`).
+//!   [`decode`] reads a host frame's id and payload as a DBC message (the bus codec's
+//!   `scooter_bus::Frame` is what the ECUs encode). [`Direction`] is the log codec's own type.
 
 pub mod boxlog;
 pub mod calibration;
@@ -41,7 +45,7 @@ pub mod synth;
 
 pub use card::Location;
 pub use discover::{discover, DiscoverError, Rides};
-pub use frame::{CanFrame, Direction, Interface};
+pub use frame::{Direction, HostFrame, Interface};
 pub use issue::{Issue, IssueKind};
 pub use semantic::{Extractor, Sample};
 pub use session::{Record, Session, SessionKey, Split, SplitKind, Timed};

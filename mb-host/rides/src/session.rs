@@ -3,13 +3,13 @@
 use std::io::BufReader;
 
 use mb_log::header::FileHeader;
-use mb_log::record::{type_code, Direction as LogDirection, RecordKind};
+use mb_log::record::{type_code, RecordKind};
 
 use crate::boxlog::{LogHeader, LogItem, LogReader};
 use crate::candump::CandumpReader;
 use crate::card::Location;
 use crate::clock::{Anchor, ClockModel};
-use crate::frame::{CanFrame, Direction};
+use crate::frame::HostFrame;
 use crate::issue::{Issue, IssueKind};
 use crate::reorder::{Reorder, Timestamped};
 
@@ -205,7 +205,7 @@ impl Timestamped for Timed {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Record {
     /// A CAN frame (box log or candump).
-    Can(CanFrame),
+    Can(HostFrame),
     /// Any other box record (never `RecordKind::Can`, and never `Dropped`: those become
     /// [`Record::Issue`] with [`IssueKind::DroppedRecords`]).
     Box(RecordKind),
@@ -232,24 +232,6 @@ impl Record {
             Record::Issue(_) => "issue",
         }
     }
-}
-
-/// Box-log CAN frame to the host frame type.
-pub fn can_from_log(c: &mb_log::record::CanFrame) -> CanFrame {
-    let mut frame = CanFrame::classic(c.id, c.extended, c.data());
-    frame.rtr = c.rtr;
-    frame.error = c.error;
-    if c.rtr {
-        frame.len = c.dlc.min(8);
-    }
-    if c.dlc > 8 {
-        frame.raw_dlc = Some(c.dlc);
-    }
-    frame.direction = Some(match c.direction {
-        LogDirection::Rx => Direction::Rx,
-        LogDirection::Tx => Direction::Tx,
-    });
-    frame
 }
 
 /// Unordered records of the splits, one after another.
@@ -311,7 +293,7 @@ impl SplitChain {
                     LogItem::Record { offset, record } => {
                         let time_ns = clock.utc_ns_near(record.t_us, &mut cursor);
                         let rec = match record.kind {
-                            RecordKind::Can(c) => Record::Can(can_from_log(&c)),
+                            RecordKind::Can(c) => Record::Can(HostFrame::from(&c)),
                             RecordKind::Dropped(d) => Record::Issue(Box::new(
                                 Issue::new(
                                     IssueKind::DroppedRecords,

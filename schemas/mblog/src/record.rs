@@ -58,12 +58,23 @@ pub enum RecordKind {
     Dropped(Dropped),
 }
 
-/// Direction of a CAN frame relative to the box.
+/// Direction of a CAN frame relative to the node that logged it (the box, or the host's
+/// interface). The host tools use this same type (`mb_rides::Direction` re-exports it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Direction {
     #[default]
     Rx,
     Tx,
+}
+
+impl Direction {
+    /// `rx` / `tx`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Direction::Rx => "rx",
+            Direction::Tx => "tx",
+        }
+    }
 }
 
 /// Classic CAN frame. Bytes of `data` beyond [`CanFrame::data_len`] are not stored
