@@ -11,7 +11,7 @@ use nix::sys::socket::{recvmsg, setsockopt, sockopt, ControlMessageOwned, MsgFla
 use mb_log::{CanFrame, Direction};
 use socketcan::{CanFilter, CanSocket, Socket, SocketOptions};
 
-/// `struct can_frame` is 16 bytes: can_id (u32, host order), len, pad, res0, len8_dlc, data[8].
+/// `struct can_frame` is 16 bytes: can_id (u32, host order), len, pad, res0, len8_dlc, `data[8]`.
 pub const CAN_MTU: usize = 16;
 pub const CAN_EFF_FLAG: u32 = 0x8000_0000;
 pub const CAN_RTR_FLAG: u32 = 0x4000_0000;

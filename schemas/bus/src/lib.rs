@@ -11,6 +11,10 @@
 //!
 //! Tests check the table against the DBC (parsed with `can-dbc`) and the encodings against
 //! Python `cantools`.
+//!
+//! [`Frame`] is one message of this bus as the ECUs send it (11-bit id, up to 8 bytes). A frame
+//! as logged, with any id, RTR/error flags and its direction, is `mb_log::CanFrame`; the host
+//! tools read any source (also CAN FD, with the interface) as `mb_rides::HostFrame`.
 #![cfg_attr(not(test), no_std)]
 
 pub mod e2e;

@@ -11,6 +11,11 @@
 //!   streaming decoder fed arbitrary byte chunks that reports every problem as an [`Issue`]
 //!   with its byte offset; [`read_all`] runs it over a slice. With feature `alloc`:
 //!   [`decode_all`] and [`encode_file`].
+//!
+//! [`CanFrame`] is a classic CAN frame as logged: any 11- or 29-bit id, RTR/error flags, the
+//! wire DLC and the [`Direction`]. It is also the frame the host's SocketCAN capture and replay
+//! handle. (The bus codec's `scooter_bus::Frame` is one DBC message as the ECUs send it;
+//! `mb_rides::HostFrame` adds CAN FD and the interface for the host tools.)
 #![cfg_attr(not(test), no_std)]
 
 #[cfg(feature = "alloc")]
