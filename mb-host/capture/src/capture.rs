@@ -521,10 +521,14 @@ mod tests {
     use crate::socket::{self, CAN_EFF_FLAG, CAN_ERR_FLAG};
     use mb_log::{decode_all, RecordKind};
 
-    fn temp_dir(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("mb-capture-rec-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        d
+    /// A recording folder not made yet, inside a temporary folder removed with the guard.
+    fn temp_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
+        let tmp = tempfile::Builder::new()
+            .prefix(&format!("mb-capture-rec-{name}-"))
+            .tempdir()
+            .unwrap();
+        let dir = tmp.path().join("logs");
+        (tmp, dir)
     }
 
     fn setup(dir: &std::path::Path, filters: &str, split_bytes: u32) -> RecordingSetup {
@@ -567,7 +571,7 @@ mod tests {
 
     #[test]
     fn frames_events_and_drops_reach_the_file() {
-        let dir = temp_dir("basic");
+        let (_tmp, dir) = temp_dir("basic");
         let start = RtcAnchor {
             unix_us: 1_760_000_000_000_000,
             mono_us: 5_000_000,
@@ -647,12 +651,11 @@ mod tests {
             .count();
         // 150 ms of frames: the one at file start (next due 1 s later).
         assert_eq!(syncs, 1);
-        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
     fn splits_by_size_and_every_split_has_an_rtc_sync() {
-        let dir = temp_dir("split");
+        let (_tmp, dir) = temp_dir("split");
         let start = RtcAnchor {
             unix_us: 1_760_000_000_000_000,
             mono_us: 1_000,
@@ -686,12 +689,11 @@ mod tests {
             .filter(|r| matches!(r.kind, RecordKind::Can(_)))
             .count();
         assert_eq!(cans, 2000, "nothing lost across splits");
-        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
     fn filter_and_next_session() {
-        let dir = temp_dir("filter");
+        let (_tmp, dir) = temp_dir("filter");
         let start = RtcAnchor {
             unix_us: 1_760_000_000_000_000,
             mono_us: 1_000,
@@ -707,12 +709,11 @@ mod tests {
         assert_eq!(first.files, vec![sink::split_path(&dir, 1, 0)]);
         assert_eq!(stats.files, vec![sink::split_path(&dir, 2, 0)]);
         assert_eq!((stats.frames_logged, stats.frames_filtered), (2, 2));
-        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
     fn interface_gap_events() {
-        let dir = temp_dir("gap");
+        let (_tmp, dir) = temp_dir("gap");
         let start = RtcAnchor {
             unix_us: 1_760_000_000_000_000,
             mono_us: 1_000,
@@ -740,6 +741,5 @@ mod tests {
         assert_eq!(events[0].arg0, nix::libc::ENODEV as u32);
         assert_eq!(events[1].code, EventCode::Other(host_event::INTERFACE_BACK));
         assert_eq!((events[1].arg0, events[1].arg1), (2500, 12));
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }

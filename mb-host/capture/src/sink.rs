@@ -215,10 +215,14 @@ impl Drop for DirSink {
 mod tests {
     use super::*;
 
-    fn temp_dir(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("mb-capture-{name}-{}", std::process::id()));
-        let _ = fs::remove_dir_all(&d);
-        d
+    /// A log folder not made yet, inside a temporary folder removed with the guard.
+    fn temp_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
+        let tmp = tempfile::Builder::new()
+            .prefix(&format!("mb-capture-{name}-"))
+            .tempdir()
+            .unwrap();
+        let dir = tmp.path().join("logs");
+        (tmp, dir)
     }
 
     #[test]
@@ -236,19 +240,18 @@ mod tests {
 
     #[test]
     fn next_session_counts_folders_only() {
-        let d = temp_dir("next");
+        let (_tmp, d) = temp_dir("next");
         assert_eq!(next_session(&d).unwrap(), 1);
         fs::create_dir_all(d.join("00000003")).unwrap();
         fs::create_dir_all(d.join("00000007")).unwrap();
         fs::create_dir_all(d.join("notes")).unwrap();
         fs::write(d.join("00000009"), b"a file, not a session").unwrap();
         assert_eq!(next_session(&d).unwrap(), 8);
-        let _ = fs::remove_dir_all(&d);
     }
 
     #[test]
     fn refuses_to_overwrite_and_reports_the_file() {
-        let d = temp_dir("overwrite");
+        let (_tmp, d) = temp_dir("overwrite");
         let mut sink = DirSink::new(&d);
         let start = QueuedBlock {
             tag: BlockTag::FileStart {
@@ -270,6 +273,5 @@ mod tests {
         let (path, _) = sink.error().unwrap();
         assert_eq!(path, &split_path(&d, 1, 0));
         assert_eq!(sink.free_slots(), 0);
-        let _ = fs::remove_dir_all(&d);
     }
 }

@@ -32,10 +32,9 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn per_frame_path_does_not_allocate() {
-    let dir = std::env::temp_dir().join(format!("mb-capture-noalloc-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let tmp = tempfile::tempdir().unwrap();
     let setup = RecordingSetup {
-        dir: dir.clone(),
+        dir: tmp.path().join("logs"),
         header: host_header("vcan0", 500_000),
         config_text: host_config_text("vcan0", "", "software"),
         split: SplitPolicy {
@@ -72,5 +71,4 @@ fn per_frame_path_does_not_allocate() {
     assert_eq!(stats.frames_logged, 120_000);
     assert_eq!(stats.kernel_drops, 2, "the drop counter path ran too");
     assert_eq!(allocations, 0, "allocations in 100 000 frames");
-    let _ = std::fs::remove_dir_all(&dir);
 }

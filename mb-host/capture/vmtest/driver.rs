@@ -874,12 +874,12 @@ fn main() -> ExitCode {
     if c.synth_seconds > 0.0 {
         let dir = c.work.join("synth-sample");
         let _ = std::fs::remove_dir_all(&dir);
-        let opts = mb_rides::synth::SynthOptions {
+        let opts = mb_test_support::synth::SynthOptions {
             duration_s: c.synth_seconds,
             rtc_sync_every_s: 1.0,
             ..Default::default()
         };
-        match mb_rides::synth::write_session(&opts, &dir) {
+        match mb_test_support::synth::write_session(&opts, &dir) {
             Ok(w) => {
                 println!(
                     "VMTEST synth sample: {} records in {} file(s), {} bytes",

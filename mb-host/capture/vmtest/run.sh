@@ -10,6 +10,10 @@
 #                                                 (the same mb_capture entry points mb-host
 #                                                 dispatch to) instead of building the whole
 #                                                 mb-host statically (minutes instead of ~20)
+#   MB_REALWORLD_DIR=DIR ...                      the folder of the real-world captures (not in
+#                                                 the repository): its x250-candump.log is
+#                                                 replayed too; unset, that test is SKIPPED
+#                                                 (under CI, unset is a setup failure)
 #
 # The build machines' kernel has no vcan (docs/design.md §7): the VM boots Debian's
 # linux-image-amd64 kernel under plain TCG with an initramfs of busybox-static, the can,
@@ -28,7 +32,8 @@ WORK="${VMTEST_WORK:-$TARGET_DIR/vmtest}"
 MODE="${VMTEST_MODE:-auto}"
 MB_HOST_KIND="${VMTEST_MB_HOST:-mb-host}"
 VM_TIMEOUT="${VMTEST_TIMEOUT:-900}"
-SAMPLE_SRC="${VMTEST_SAMPLE:-/work/shared/realworld/x250-candump.log}"
+# The real capture: the same variable and rule as the Rust tests (mb_test_support::realworld).
+SAMPLE_NAME=x250-candump.log
 # The first 10 s of the real capture (~4800 frames); the synthetic scooter ride adds 8 s.
 SAMPLE_LINES="${VMTEST_SAMPLE_LINES:-4800}"
 SYNTH_SECONDS="${VMTEST_SYNTH_SECONDS:-8}"
@@ -72,43 +77,75 @@ host_has_vcan() {
 }
 
 build() {
-    local packages=(-p mb-capture) bins=(mb-capture-vmtest)
+    # The driver is an example of mb-capture (its synthetic ride comes from a dev-dependency).
+    local targets=(-p mb-capture --example mb-capture-vmtest)
+    BIN="$TARGET_DIR/$TRIPLE/release"
+    DRIVER="$BIN/examples/mb-capture-vmtest"
+    local built=("$DRIVER")
     case "$MB_HOST_KIND" in
-        mb-host) packages+=(-p mb-host); bins+=(mb-host); MB_HOST_BIN=mb-host ;;
-        driver) MB_HOST_BIN=mb-capture-vmtest ;;
+        mb-host)
+            targets+=(-p mb-host --bin mb-host)
+            built+=("$BIN/mb-host")
+            MB_HOST_BIN=mb-host
+            MB_HOST_PATH="$BIN/mb-host"
+            ;;
+        driver) MB_HOST_BIN=mb-capture-vmtest; MB_HOST_PATH="$DRIVER" ;;
         *) log "VMTEST_MB_HOST must be mb-host or driver"; exit 2 ;;
     esac
-    log "building static ${bins[*]} ($TRIPLE, release)"
+    log "building static ${built[*]##*/} ($TRIPLE, release)"
     local started=$SECONDS
     (cd "$REPO" && RUSTFLAGS="-C target-feature=+crt-static" \
-        cargo build --release --target "$TRIPLE" "${packages[@]}" --bins)
+        cargo build --release --target "$TRIPLE" "${targets[@]}")
     log "build took $((SECONDS - started)) s"
-    BIN="$TARGET_DIR/$TRIPLE/release"
-    for b in "${bins[@]}"; do
-        if ! [ -x "$BIN/$b" ]; then
-            log "missing $BIN/$b"
+    local b
+    for b in "${built[@]}"; do
+        if ! [ -x "$b" ]; then
+            log "missing $b"
             exit 2
         fi
-        if ! is_static "$BIN/$b"; then
-            log "$b is dynamically linked; the VM has no libc"
+        if ! is_static "$b"; then
+            log "${b##*/} is dynamically linked; the VM has no libc"
             exit 2
         fi
     done
 }
 
+# CI set, and not empty, 0 or false.
+in_ci() {
+    case "${CI:-}" in
+        "" | 0 | [Ff][Aa][Ll][Ss][Ee]) return 1 ;;
+        *) return 0 ;;
+    esac
+}
+
+HAVE_SAMPLE=0
 prepare_samples() {
     mkdir -p "$WORK/samples"
-    if ! [ -f "$SAMPLE_SRC" ]; then
-        log "sample log $SAMPLE_SRC missing"
+    rm -f "$WORK/samples/x250-10s.log"
+    if [ -z "${MB_REALWORLD_DIR:-}" ]; then
+        if in_ci; then
+            log "MB_REALWORLD_DIR is not set; in CI it must name the folder of the real-world captures"
+            exit 2
+        fi
+        log "SKIPPED replay of the real capture: MB_REALWORLD_DIR is not set (the folder of the real-world captures)"
+        return 0
+    fi
+    local src="$MB_REALWORLD_DIR/$SAMPLE_NAME"
+    if ! [ -f "$src" ]; then
+        log "sample log $src missing (MB_REALWORLD_DIR=$MB_REALWORLD_DIR)"
         exit 2
     fi
-    head -n "$SAMPLE_LINES" "$SAMPLE_SRC" > "$WORK/samples/x250-10s.log"
+    head -n "$SAMPLE_LINES" "$src" > "$WORK/samples/x250-10s.log"
+    HAVE_SAMPLE=1
 }
 
 driver_args() {
     # $1 = mb-host path, $2 = work dir, $3 = samples dir
-    local args=(all --mb-host "$1" --iface vcan0 --work "$2" --sample "$3/x250-10s.log"
-        --synth-seconds "$SYNTH_SECONDS" --load-seconds "$LOAD_SECONDS"
+    local args=(all --mb-host "$1" --iface vcan0 --work "$2")
+    if [ "$HAVE_SAMPLE" = 1 ]; then
+        args+=(--sample "$3/x250-10s.log")
+    fi
+    args+=(--synth-seconds "$SYNTH_SECONDS" --load-seconds "$LOAD_SECONDS"
         --timing-bound-us "$TIMING_BOUND_US")
     if [ -n "${VMTEST_ONLY:-}" ]; then
         args+=(--only "$VMTEST_ONLY")
@@ -122,7 +159,7 @@ run_on_host() {
     ip link set vcan0 up
     local rc=0
     # shellcheck disable=SC2046
-    "$BIN/mb-capture-vmtest" $(driver_args "$BIN/$MB_HOST_BIN" "$WORK/host" "$WORK/samples") \
+    "$DRIVER" $(driver_args "$MB_HOST_PATH" "$WORK/host" "$WORK/samples") \
         | tee "$WORK/host.log" || rc=$?
     return "$rc"
 }
@@ -190,11 +227,13 @@ build_initramfs() {
     for m in can can-raw can-dev vcan; do
         add_module "$m"
     done
-    cp "$BIN/mb-capture-vmtest" "$INITRD_DIR/bin/"
+    cp "$DRIVER" "$INITRD_DIR/bin/"
     if [ "$MB_HOST_BIN" = mb-host ]; then
-        cp "$BIN/mb-host" "$INITRD_DIR/bin/"
+        cp "$MB_HOST_PATH" "$INITRD_DIR/bin/"
     fi
-    cp "$WORK/samples/x250-10s.log" "$INITRD_DIR/samples/"
+    if [ "$HAVE_SAMPLE" = 1 ]; then
+        cp "$WORK/samples/x250-10s.log" "$INITRD_DIR/samples/"
+    fi
     # shellcheck disable=SC2046
     driver_args "/bin/$MB_HOST_BIN" /tmp/work /samples > "$INITRD_DIR/vmtest.args"
     cp "$HERE/init" "$INITRD_DIR/init"
@@ -245,8 +284,8 @@ main() {
     if [ "$MODE" = auto ]; then
         if host_has_vcan; then MODE=host; else MODE=vm; fi
     fi
-    build
     prepare_samples
+    build
     local rc=0
     case "$MODE" in
         host) run_on_host || rc=$? ;;

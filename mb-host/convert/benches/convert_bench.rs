@@ -25,8 +25,8 @@ use std::time::{Duration, Instant};
 
 use mb_convert::{convert_rides_tapped, ConvertOptions};
 use mb_rides::semantic::Extractor;
-use mb_rides::synth::{write_session, SynthOptions};
 use mb_rides::Record;
+use mb_test_support::synth::{write_session, SynthOptions};
 
 fn vm_hwm_kb() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -58,7 +58,6 @@ struct Run {
 
 fn run(dir: &Path, mb: f64, worker_pass: bool) -> Run {
     let logs = dir.join(format!("logs-{mb}"));
-    let _ = std::fs::remove_dir_all(&logs);
     // The synthetic ride writes ~14.1 kB of log per second: duration for the wanted size.
     let seconds = mb * 1e6 / 14_100.0;
     let written = write_session(
@@ -148,6 +147,7 @@ fn run(dir: &Path, mb: f64, worker_pass: bool) -> Run {
         t.elapsed()
     });
 
+    // Free the disk before the next, larger run.
     let _ = std::fs::remove_dir_all(&logs);
     let _ = std::fs::remove_file(&out);
     assert_eq!(summary.input_bytes, written.bytes);
@@ -174,13 +174,12 @@ fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(24.0);
-    let dir = std::env::temp_dir().join(format!("mb-convert-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("bench dir");
+    let dir = tempfile::tempdir().expect("bench dir");
 
-    let quarter = run(&dir, mb / 4.0, false);
-    let full = run(&dir, mb, true);
+    let quarter = run(dir.path(), mb / 4.0, false);
+    let full = run(dir.path(), mb, true);
     let (hwm_quarter, hwm_full) = (quarter.hwm_kb, full.hwm_kb);
-    let _ = std::fs::remove_dir_all(&dir);
+    drop(dir);
 
     let secs = full.convert.as_secs_f64();
     let floor = full.floor.as_secs_f64().max(1e-9);

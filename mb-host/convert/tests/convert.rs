@@ -8,26 +8,21 @@ use std::process::Command;
 
 use base64::Engine as _;
 use mb_convert::{convert, ConvertOptions, EXIT_DATA_LOSS, EXIT_OK};
-use mb_rides::synth::{write_session, SynthOptions, Written};
 use mb_rides::{discover, Record};
+use mb_test_support::synth::{write_session, SynthOptions, Written};
 use serde_json::Value;
+use tempfile::TempDir;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mb-convert-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh folder, removed when the test is done.
+fn tmpdir(name: &str) -> TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("mb-convert-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
-fn realworld(name: &str) -> PathBuf {
-    let local = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/realworld");
-    let dir = if local.exists() {
-        local
-    } else {
-        PathBuf::from("/work/shared/realworld")
-    };
-    dir.join(name)
-}
+/// The real candump captures (not in the repository; see `mb_test_support::realworld`).
+const REALWORLD: [&str; 3] = ["x250-candump.log", "x250-candump2.log", "cangen-vcan0.log"];
 
 fn quiet(output: &Path) -> ConvertOptions {
     ConvertOptions {
@@ -128,9 +123,9 @@ fn expected_counts(written: &Written) -> BTreeMap<String, u64> {
     e
 }
 
-fn synth(name: &str, opts: SynthOptions) -> (PathBuf, Written) {
+fn synth(name: &str, opts: SynthOptions) -> (TempDir, Written) {
     let dir = tmpdir(name);
-    let logs = dir.join("logs");
+    let logs = dir.path().join("logs");
     let written = write_session(&opts, &logs).unwrap();
     (dir, written)
 }
@@ -145,8 +140,8 @@ fn synthetic_ride_round_trips_through_mcap() {
             ..SynthOptions::default()
         },
     );
-    let out = dir.join("ride.mcap");
-    let summary = convert(&[dir.join("logs")], &quiet(&out), &mut |i| panic!("{i}")).unwrap();
+    let (out, logs) = (dir.path().join("ride.mcap"), dir.path().join("logs"));
+    let summary = convert(&[&logs], &quiet(&out), &mut |i| panic!("{i}")).unwrap();
     assert_eq!(summary.exit_code(), EXIT_OK);
     assert!(written.files.len() > 2);
 
@@ -171,7 +166,7 @@ fn synthetic_ride_round_trips_through_mcap() {
     assert!(msgs.windows(2).all(|w| w[0].log_time <= w[1].log_time));
 
     // Values: compare against the source records, in order.
-    let rides = discover(&[dir.join("logs")]).unwrap();
+    let rides = discover(&[&logs]).unwrap();
     let source: Vec<_> = rides.sessions[0].records().collect();
     let src_frames: Vec<_> = source
         .iter()
@@ -269,8 +264,8 @@ fn python_mcap_reader_and_jsonschema_accept_every_message() {
     let mut bytes = std::fs::read(file).unwrap();
     bytes[512 * 30 + 64] ^= 1;
     std::fs::write(file, &bytes).unwrap();
-    let out = dir.join("ride.mcap");
-    let summary = convert(&[dir.join("logs")], &quiet(&out), &mut |_| {}).unwrap();
+    let out = dir.path().join("ride.mcap");
+    let summary = convert(&[dir.path().join("logs")], &quiet(&out), &mut |_| {}).unwrap();
     assert_eq!(summary.exit_code(), EXIT_DATA_LOSS);
     let Some(report) = oracle("mcap", &out) else {
         return;
@@ -299,15 +294,20 @@ fn python_mcap_reader_and_jsonschema_accept_every_message() {
 
 #[test]
 fn candump_captures_convert_and_python_reads_them() {
-    for name in ["x250-candump.log", "x250-candump2.log", "cangen-vcan0.log"] {
-        let src = realworld(name);
+    let Some(realworld) =
+        mb_test_support::realworld::dir("candump_captures_convert_and_python_reads_them")
+    else {
+        return;
+    };
+    for name in REALWORLD {
+        let src = realworld.join(name);
         let lines = std::fs::read_to_string(&src)
             .unwrap()
             .lines()
             .filter(|l| !l.trim().is_empty())
             .count() as u64;
         let dir = tmpdir(&format!("candump-{name}"));
-        let out = dir.join("capture.mcap");
+        let out = dir.path().join("capture.mcap");
         let summary = convert(&[&src], &quiet(&out), &mut |i| panic!("{i}")).unwrap();
         assert_eq!(summary.exit_code(), EXIT_OK);
         let counts = topic_counts(&read_mcap(&out));
@@ -322,10 +322,15 @@ fn candump_captures_convert_and_python_reads_them() {
 
 #[test]
 fn candump_export_round_trips_the_real_captures() {
-    for name in ["x250-candump.log", "x250-candump2.log", "cangen-vcan0.log"] {
-        let src = realworld(name);
+    let Some(realworld) =
+        mb_test_support::realworld::dir("candump_export_round_trips_the_real_captures")
+    else {
+        return;
+    };
+    for name in REALWORLD {
+        let src = realworld.join(name);
         let dir = tmpdir(&format!("export-{name}"));
-        let out = dir.join("export.log");
+        let out = dir.path().join("export.log");
         let summary = mb_convert::export_candump(&[&src], &out, &mut |i| panic!("{i}")).unwrap();
         assert_eq!(summary.exit_code(), EXIT_OK);
         // candump -L text in, the same text out (the captures are in time order).
@@ -343,7 +348,7 @@ fn candump_export_round_trips_the_real_captures() {
 #[test]
 fn candump_export_of_a_box_log_is_read_by_python_can() {
     let (dir, written) = synth("export-box", SynthOptions::default());
-    let out = dir.join("ride.log");
+    let out = dir.path().join("ride.log");
     let summary = mb_convert::export_candump(&written.files, &out, &mut |i| panic!("{i}")).unwrap();
     assert_eq!(summary.frames, written.counts["can"]);
     let rides = discover(&written.files).unwrap();
@@ -406,7 +411,7 @@ fn damaged_inputs_convert_what_is_intact() {
         let mut bytes = std::fs::read(file).unwrap();
         damage(&mut bytes);
         std::fs::write(file, &bytes).unwrap();
-        let out = dir.join("ride.mcap");
+        let out = dir.path().join("ride.mcap");
         let mut reported = Vec::new();
         let summary = convert(&[file], &quiet(&out), &mut |i| reported.push(i.clone())).unwrap();
         assert_eq!(summary.exit_code(), EXIT_DATA_LOSS, "{name}");
@@ -447,9 +452,9 @@ fn damaged_inputs_convert_what_is_intact() {
 #[test]
 fn not_a_log_is_a_hard_error() {
     let dir = tmpdir("notalog");
-    let path = dir.join("notes.txt");
+    let path = dir.path().join("notes.txt");
     std::fs::write(&path, "shopping list\n").unwrap();
-    let err = convert(&[&path], &quiet(&dir.join("x.mcap")), &mut |_| {}).unwrap_err();
+    let err = convert(&[&path], &quiet(&dir.path().join("x.mcap")), &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("notes.txt"), "{err}");
     assert!(matches!(err, mb_convert::ConvertError::Discover(_)));
 }
@@ -464,7 +469,7 @@ fn card_image_and_per_session_outputs() {
             split_bytes: 16 * 1024,
             ..SynthOptions::default()
         },
-        &dir.join("a"),
+        &dir.path().join("a"),
     )
     .unwrap();
     let b = write_session(
@@ -474,7 +479,7 @@ fn card_image_and_per_session_outputs() {
             duration_s: 10.0,
             ..SynthOptions::default()
         },
-        &dir.join("b"),
+        &dir.path().join("b"),
     )
     .unwrap();
     let mut files: Vec<(String, PathBuf)> = Vec::new();
@@ -487,11 +492,11 @@ fn card_image_and_per_session_outputs() {
         .iter()
         .map(|(x, y)| (x.as_str(), y.as_path()))
         .collect();
-    let image = dir.join("card.img");
-    mb_rides::card::write_image(&image, &refs).unwrap();
+    let image = dir.path().join("card.img");
+    mb_test_support::card::write_image(&image, &refs).unwrap();
 
     // One file, both sessions merged in time order.
-    let out = dir.join("all.mcap");
+    let out = dir.path().join("all.mcap");
     let summary = convert(&[&image], &quiet(&out), &mut |i| panic!("{i}")).unwrap();
     assert_eq!(summary.sessions, 2);
     let msgs = read_mcap(&out);
@@ -502,7 +507,7 @@ fn card_image_and_per_session_outputs() {
     assert!(msgs.windows(2).all(|w| w[0].log_time <= w[1].log_time));
 
     // One file per session.
-    let per = dir.join("per-session");
+    let per = dir.path().join("per-session");
     let options = ConvertOptions {
         per_session: true,
         ..quiet(&per)
@@ -532,7 +537,7 @@ fn inspect_reports_sessions_counts_rates_and_damage() {
     let mut bytes = std::fs::read(file).unwrap();
     bytes[512 * 5 + 9] ^= 4;
     std::fs::write(file, &bytes).unwrap();
-    let report = mb_convert::inspect(&[dir.join("logs")]).unwrap();
+    let report = mb_convert::inspect(&[dir.path().join("logs")]).unwrap();
     assert_eq!(report.sessions.len(), 1);
     let s = &report.sessions[0];
     assert_eq!(s.splits.len(), written.files.len());
@@ -572,8 +577,8 @@ fn foxglove_layout_paths_exist_in_a_converted_ride() {
     let layout: Value =
         serde_json::from_str(&std::fs::read_to_string(layout_path).unwrap()).unwrap();
     let (dir, _) = synth("layout", SynthOptions::default());
-    let out = dir.join("ride.mcap");
-    convert(&[dir.join("logs")], &quiet(&out), &mut |_| {}).unwrap();
+    let out = dir.path().join("ride.mcap");
+    convert(&[dir.path().join("logs")], &quiet(&out), &mut |_| {}).unwrap();
     let msgs = read_mcap(&out);
     let mut first: BTreeMap<String, Value> = BTreeMap::new();
     for m in &msgs {
@@ -622,7 +627,7 @@ fn every_sample_log_converts_and_validates() {
     let dir = tmpdir("sample-logs");
     for ride in rides {
         let name = ride.file_name().unwrap().to_string_lossy().into_owned();
-        let out = dir.join(format!("{name}.mcap"));
+        let out = dir.path().join(format!("{name}.mcap"));
         let summary = convert(&[&ride], &quiet(&out), &mut |i| panic!("{name}: {i}")).unwrap();
         assert_eq!(summary.exit_code(), EXIT_OK, "{name}");
 

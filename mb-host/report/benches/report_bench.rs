@@ -17,7 +17,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use mb_report::report::{self, AnalysisSettings};
-use mb_report::synth::{urban_rural, SynthRide};
+use mb_test_support::state_synth::{urban_rural, SynthRide};
 use scooter_bus::enums::DrivingMode;
 
 const CHILD_ENV: &str = "MB_REPORT_BENCH_CHILD";

@@ -13,7 +13,6 @@ pub mod lifecycle;
 pub mod plots;
 pub mod report;
 pub mod stats;
-pub mod synth;
 pub mod tables;
 
 pub use cli::{

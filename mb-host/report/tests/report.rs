@@ -7,7 +7,7 @@ use mb_log::record::RecordKind;
 use mb_report::analysis::Mode;
 use mb_report::cli::{self, CommonArgs};
 use mb_report::report::{self, AnalysisSettings};
-use mb_report::synth::{urban_rural, State, SynthRide};
+use mb_test_support::state_synth::{urban_rural, State, SynthRide};
 use scooter_bus::enums::DrivingMode;
 
 fn constant(t: f64) -> State {
@@ -121,7 +121,7 @@ fn bad_calibration_names_the_key() {
 fn empty_log_is_marked_partial() {
     let dir = tempfile::tempdir().unwrap();
     let ride = SynthRide::new(1.0, DrivingMode::Original, 3);
-    let bytes = mb_report::synth::encode_records(&ride.header(), &[]);
+    let bytes = mb_test_support::state_synth::encode_records(&ride.header(), &[]);
     let path = write(dir.path(), "empty.mb", &bytes);
     let rides = report::analyze_inputs(&[path], &AnalysisSettings::default()).unwrap();
     let built = report::build_report(&rides);

@@ -41,7 +41,6 @@ pub mod issue;
 pub mod reorder;
 pub mod semantic;
 pub mod session;
-pub mod synth;
 
 pub use card::Location;
 pub use discover::{discover, DiscoverError, Rides};

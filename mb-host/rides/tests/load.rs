@@ -4,14 +4,16 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use mb_rides::synth::{write_session, SynthOptions};
 use mb_rides::{discover, IssueKind, Record, SessionKey};
+use mb_test_support::synth::{write_session, SynthOptions};
+use tempfile::TempDir;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mb-rides-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh folder, removed when the test is done.
+fn tmpdir(name: &str) -> TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("mb-rides-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 fn counts(session: &mb_rides::Session) -> BTreeMap<&'static str, u64> {
@@ -35,10 +37,10 @@ fn split_files_merge_into_one_ordered_session() {
         split_bytes: 48 * 1024,
         ..SynthOptions::default()
     };
-    let written = write_session(&opts, &dir).unwrap();
+    let written = write_session(&opts, dir.path()).unwrap();
     assert!(written.files.len() >= 3, "{} files", written.files.len());
 
-    let rides = discover(&[&dir]).unwrap();
+    let rides = discover(&[dir.path()]).unwrap();
     assert_eq!(rides.sessions.len(), 1);
     let session = &rides.sessions[0];
     assert_eq!(
@@ -85,7 +87,7 @@ fn split_files_merge_into_one_ordered_session() {
 #[test]
 fn bit_flip_loses_one_block_and_names_file_and_offset() {
     let dir = tmpdir("flip");
-    let written = write_session(&SynthOptions::default(), &dir).unwrap();
+    let written = write_session(&SynthOptions::default(), dir.path()).unwrap();
     let file = &written.files[0];
     let mut bytes = std::fs::read(file).unwrap();
     let offset = 512 * 40 + 100;
@@ -115,7 +117,7 @@ fn bit_flip_loses_one_block_and_names_file_and_offset() {
 #[test]
 fn truncated_file_reports_its_tail() {
     let dir = tmpdir("trunc");
-    let written = write_session(&SynthOptions::default(), &dir).unwrap();
+    let written = write_session(&SynthOptions::default(), dir.path()).unwrap();
     let file = &written.files[0];
     let len = std::fs::metadata(file).unwrap().len();
     let cut = len - 700;
@@ -137,14 +139,14 @@ fn truncated_file_reports_its_tail() {
 #[test]
 fn card_image_loads_like_the_folder() {
     let dir = tmpdir("card");
-    let logs = dir.join("logs");
+    let logs = dir.path().join("logs");
     let opts = SynthOptions {
         duration_s: 20.0,
         split_bytes: 32 * 1024,
         ..SynthOptions::default()
     };
     let written = write_session(&opts, &logs).unwrap();
-    let config = dir.join("CONFIG.TXT");
+    let config = dir.path().join("CONFIG.TXT");
     std::fs::write(&config, "rate_hz = 100\n").unwrap();
     let mut files: Vec<(String, PathBuf)> = written
         .files
@@ -157,8 +159,8 @@ fn card_image_loads_like_the_folder() {
         .iter()
         .map(|(a, b)| (a.as_str(), b.as_path()))
         .collect();
-    let image = dir.join("card.img");
-    mb_rides::card::write_image(&image, &refs).unwrap();
+    let image = dir.path().join("card.img");
+    mb_test_support::card::write_image(&image, &refs).unwrap();
 
     let from_image = discover(&[&image]).unwrap();
     let from_dir = discover(&[&logs]).unwrap();
@@ -180,14 +182,12 @@ fn card_image_loads_like_the_folder() {
 
 #[test]
 fn real_candump_captures_parse_completely() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/realworld");
-    let dir = if dir.exists() {
-        dir
-    } else {
-        PathBuf::from("/work/shared/realworld")
+    let Some(realworld) = mb_test_support::realworld::dir("real_candump_captures_parse_completely")
+    else {
+        return;
     };
     for name in ["x250-candump.log", "x250-candump2.log", "cangen-vcan0.log"] {
-        let path = dir.join(name);
+        let path = realworld.join(name);
         let text = std::fs::read_to_string(&path).unwrap();
         let lines = text.lines().filter(|l| !l.trim().is_empty()).count() as u64;
         let rides = discover(&[&path]).unwrap();
@@ -212,7 +212,7 @@ fn real_candump_captures_parse_completely() {
 #[test]
 fn a_file_that_is_not_a_log_is_a_clear_error() {
     let dir = tmpdir("notalog");
-    let path = dir.join("photo.jpg");
+    let path = dir.path().join("photo.jpg");
     std::fs::write(&path, [0xFFu8, 0xD8, 0xFF, 0xE0, 1, 2, 3, 4]).unwrap();
     let err = discover(&[&path]).unwrap_err();
     let text = err.to_string();
@@ -222,7 +222,7 @@ fn a_file_that_is_not_a_log_is_a_clear_error() {
     );
     let empty_dir = tmpdir("emptydir");
     assert!(matches!(
-        discover(&[&empty_dir]),
+        discover(&[empty_dir.path()]),
         Err(mb_rides::DiscoverError::NothingFound { .. })
     ));
 }
@@ -230,7 +230,7 @@ fn a_file_that_is_not_a_log_is_a_clear_error() {
 #[test]
 fn semantic_samples_have_physical_values() {
     let dir = tmpdir("semantic");
-    let written = write_session(&SynthOptions::default(), &dir).unwrap();
+    let written = write_session(&SynthOptions::default(), dir.path()).unwrap();
     let rides = discover(&written.files).unwrap();
     let mut velocity = 0;
     let mut fuel = Vec::new();

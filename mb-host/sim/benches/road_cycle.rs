@@ -36,7 +36,8 @@ fn main() {
         ride / wall
     );
 
-    let dir = std::env::temp_dir().join(format!("mb-sim-bench-{}", std::process::id()));
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = tmp.path().join("out");
     let t = Instant::now();
     match run_to_dir(&cfg, &dir) {
         Ok((out, files)) => {
@@ -58,5 +59,4 @@ fn main() {
         }
         Err(e) => eprintln!("  logging run failed: {e}"),
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }

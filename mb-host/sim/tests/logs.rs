@@ -11,15 +11,19 @@ use mb_sim::scenario;
 use mb_sim::sim::SimConfig;
 use mb_sim::Mode;
 
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mb-sim-test-{tag}-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&dir);
-    dir
+/// An output folder not made yet, inside a temporary folder removed with the guard.
+fn temp_dir(tag: &str) -> (tempfile::TempDir, PathBuf) {
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!("mb-sim-{tag}-"))
+        .tempdir()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let dir = tmp.path().join("out");
+    (tmp, dir)
 }
 
 #[test]
 fn host_reads_back_the_simulated_fuel_and_frames() {
-    let dir = temp_dir("readback");
+    let (_tmp, dir) = temp_dir("readback");
     let s = scenario::by_name("s1", 7).unwrap_or_else(|| panic!("s1"));
     let cfg = SimConfig::new(s, Mode::Original, 7);
     let (out, files) = run_to_dir(&cfg, &dir).unwrap_or_else(|e| panic!("{e}"));
@@ -48,7 +52,6 @@ fn host_reads_back_the_simulated_fuel_and_frames() {
         "host {fuel_ml} ml vs simulated {} ml",
         out.summary.recorded_fuel_ml
     );
-    let _ = fs::remove_dir_all(&dir);
 }
 
 fn files_below(root: &Path) -> Vec<PathBuf> {
@@ -74,7 +77,7 @@ fn files_below(root: &Path) -> Vec<PathBuf> {
 #[test]
 fn sample_logs_regenerate_byte_identical() {
     let bundled = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sample-logs");
-    let fresh = temp_dir("samples");
+    let (_tmp, fresh) = temp_dir("samples");
     write_sample_logs(&fresh).unwrap_or_else(|e| panic!("{e}"));
     let generated = files_below(&fresh);
     assert!(generated.len() >= 11, "{generated:?}");
@@ -88,7 +91,6 @@ fn sample_logs_regenerate_byte_identical() {
             rel.display()
         );
     }
-    let _ = fs::remove_dir_all(&fresh);
 }
 
 #[test]
@@ -97,7 +99,8 @@ fn trace_lists_every_controller_input_and_step() {
     let mut cfg = SimConfig::new(s, Mode::Vc, 1);
     cfg.trace = true;
     let out = mb_sim::sim::run(&cfg, &mut mb_sim::recorder::NullSink::default());
-    let path = temp_dir("trace").join("s1.csv");
+    let (_tmp, dir) = temp_dir("trace");
+    let path = dir.join("s1.csv");
     mb_sim::output::write_trace(&path, &out.trace).unwrap_or_else(|e| panic!("{e}"));
     let text = fs::read_to_string(&path).unwrap_or_default();
     let mut lines = text.lines();
@@ -121,5 +124,4 @@ fn trace_lists_every_controller_input_and_step() {
     assert_eq!(steps, 2100);
     assert!(frames > 4200, "{frames}");
     assert!(edges > 10_000, "{edges}");
-    let _ = fs::remove_dir_all(path.parent().unwrap_or(Path::new("/nonexistent")));
 }

@@ -63,19 +63,18 @@ fn frames_file(messages: &[Message]) -> String {
 }
 
 fn run_oracle(py: &Path, frames: &str, tag: &str) -> std::process::Output {
-    let dir =
-        std::env::temp_dir().join(format!("scooter-bus-cantools-{}-{tag}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("frames.txt");
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("scooter-bus-cantools-{tag}-"))
+        .tempdir()
+        .unwrap();
+    let path = dir.path().join("frames.txt");
     std::fs::write(&path, frames).unwrap();
-    let out = Command::new(py)
+    Command::new(py)
         .arg(manifest_dir().join("tests/cantools_check.py"))
         .arg(manifest_dir().join("../scooter.dbc"))
         .arg(&path)
         .output()
-        .expect("run python");
-    let _ = std::fs::remove_dir_all(&dir);
-    out
+        .expect("run python")
 }
 
 fn random_messages(n: usize) -> Vec<Message> {

@@ -1,4 +1,4 @@
-//! Synthetic measurement-box logs for tests and the bench, written with the real encoders
+//! Synthetic measurement-box logs for mb-report's tests and bench, written with the real encoders
 //! (`mb-log` for records and blocks, `scooter-bus` for CAN frames), at the box's realistic
 //! record rates: MECU_Velocity 50 Hz, TVA_Position 50 Hz, MECU_State 10 Hz, IMU 100 Hz,
 //! battery 10 Hz, one engine-speed record per revolution, one injection and one ignition

@@ -1,5 +1,5 @@
-//! Synthetic rides in the box's own log format, for tests and benchmarks (until, and beside,
-//! the simulator's sample logs).
+//! Synthetic rides in the box's own log format, for tests and benchmarks (beside the
+//! simulator's sample logs).
 //!
 //! [`SynthRide`] is an endless, deterministic record stream of a plausible ride: CAN traffic of
 //! every DBC message at its DBC cycle time (valid E2E checksums and counters), engine speed,
@@ -427,7 +427,7 @@ pub struct Written {
 }
 
 fn type_name(kind: &RecordKind) -> &'static str {
-    crate::session::Record::Box(*kind).type_name()
+    mb_rides::Record::Box(*kind).type_name()
 }
 
 /// Writes a ride as split files `dir/S{session}_{split}.MBL` and returns what it wrote.
