@@ -17,12 +17,18 @@
 //! 6. Peak RSS (VmHWM) after converting a quarter of the input and after the whole input (each
 //!    taken before the worker pass, which only the whole input gets): equal
 //!    figures show that memory does not grow with the input.
+//! 7. Per topic, the JSON encoding alone (whole input only, after the worker pass): up to
+//!    200 000 messages of the topic from the same ride, encoded by the topic's direct writer
+//!    (`Message::encode`, `CanLayout::encode`) and by serde_json from the same message type;
+//!    the difference times the topic's message count is what serde would add to the conversion.
 //!
 //! Run: `cargo bench -p mb-convert --bench convert_bench` (`MB_BENCH_MB=200` for the full size).
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use mb_convert::topics::{self, Message, WithMessage};
 use mb_convert::{convert_rides_tapped, ConvertOptions};
 use mb_rides::semantic::Extractor;
 use mb_rides::Record;
@@ -52,6 +58,8 @@ struct Run {
     with_worker: Option<Duration>,
     /// VmHWM after the one-thread passes (before the worker pass).
     hwm_kb: Option<u64>,
+    /// Per topic: encoding with the direct writer and with serde (whole input only).
+    encoding: Vec<TopicCost>,
     output_bytes: u64,
     level: i32,
 }
@@ -147,6 +155,13 @@ fn run(dir: &Path, mb: f64, worker_pass: bool) -> Run {
         t.elapsed()
     });
 
+    // Pass 5: per topic, the direct writer against serde_json (whole input only).
+    let encoding = if worker_pass {
+        encoding_costs(&rides, &summary.messages_per_topic)
+    } else {
+        Vec::new()
+    };
+
     // Free the disk before the next, larger run.
     let _ = std::fs::remove_dir_all(&logs);
     let _ = std::fs::remove_file(&out);
@@ -163,9 +178,165 @@ fn run(dir: &Path, mb: f64, worker_pass: bool) -> Run {
         decode,
         with_worker,
         hwm_kb,
+        encoding,
         output_bytes,
         level,
     }
+}
+
+/// One topic's JSON encoding: its messages in the conversion, and the time per message of the
+/// direct writer and of serde_json for the same message values.
+struct TopicCost {
+    topic: String,
+    messages: u64,
+    fast_ns: f64,
+    serde_ns: f64,
+}
+
+/// Messages of each topic kept for [`encoding_costs`].
+const PER_TOPIC: usize = 200_000;
+
+/// The ride's messages, up to [`PER_TOPIC`] per topic, as the conversion makes them.
+#[derive(Default)]
+struct Collected {
+    samples: BTreeMap<&'static str, Vec<(u64, mb_rides::Sample)>>,
+    attitudes: Vec<mb_rides::semantic::Attitude>,
+    frames: Vec<mb_rides::HostFrame>,
+    can: BTreeMap<String, Vec<mb_rides::decode::DecodedMessage>>,
+}
+
+impl Collected {
+    fn sample(&mut self, t: u64, sample: mb_rides::Sample) {
+        if let mb_rides::Sample::Attitude(a) = &sample {
+            if self.attitudes.len() < PER_TOPIC {
+                self.attitudes.push(*a);
+            }
+        }
+        let list = self
+            .samples
+            .entry(topics::sample_topic(&sample))
+            .or_default();
+        if list.len() < PER_TOPIC {
+            list.push((t, sample));
+        }
+    }
+}
+
+/// Appends serde_json's encoding of a sample's message.
+struct Serde<'o>(&'o mut Vec<u8>);
+
+impl WithMessage for Serde<'_> {
+    type Out = ();
+    fn with<M: Message>(self, message: &M) {
+        topics::serde_payload(self.0, message);
+    }
+}
+
+/// Time per item of the direct writer and of serde_json over `items`, best of five rounds each,
+/// the two taking turns (so that both see the same machine); the buffer is reused, as the
+/// writer's chunk buffer is.
+fn per_item<T>(
+    items: &[T],
+    mut fast: impl FnMut(&mut Vec<u8>, &T),
+    mut serde: impl FnMut(&mut Vec<u8>, &T),
+) -> (f64, f64) {
+    let mut buf = Vec::with_capacity(4096);
+    let mut round = |encode: &mut dyn FnMut(&mut Vec<u8>, &T)| {
+        let t = Instant::now();
+        for item in items {
+            buf.clear();
+            encode(&mut buf, item);
+        }
+        std::hint::black_box(&buf);
+        t.elapsed().as_secs_f64() * 1e9 / items.len().max(1) as f64
+    };
+    let (mut best_fast, mut best_serde) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..5 {
+        best_fast = best_fast.min(round(&mut fast));
+        best_serde = best_serde.min(round(&mut serde));
+    }
+    (best_fast, best_serde)
+}
+
+fn encoding_costs(rides: &mb_rides::Rides, counts: &BTreeMap<String, u64>) -> Vec<TopicCost> {
+    let mut c = Collected::default();
+    for session in &rides.sessions {
+        let mut extractor = Extractor::for_session(session);
+        for timed in session.records() {
+            let t = timed.time_ns;
+            match &timed.record {
+                Record::Can(frame) => {
+                    if c.frames.len() < PER_TOPIC {
+                        c.frames.push(frame.clone());
+                    }
+                    if let Some(msg) = mb_rides::decode::decode(frame) {
+                        extractor.feed_message(&msg, &mut |s| c.sample(t, s));
+                        let list = c
+                            .can
+                            .entry(topics::can_message_topic(msg.spec))
+                            .or_default();
+                        if list.len() < PER_TOPIC {
+                            list.push(msg);
+                        }
+                    }
+                }
+                r => {
+                    let mut kept = Vec::new();
+                    extractor.feed_record(r, &mut |s| kept.push(s));
+                    for s in kept {
+                        c.sample(t, s);
+                    }
+                }
+            }
+        }
+    }
+    let count = |topic: &str| counts.get(topic).copied().unwrap_or(0);
+    let mut costs = Vec::new();
+    let mut add = |topic: &str, (fast_ns, serde_ns): (f64, f64)| {
+        costs.push(TopicCost {
+            topic: topic.to_string(),
+            messages: count(topic),
+            fast_ns,
+            serde_ns,
+        })
+    };
+    let frames = &c.frames;
+    add(
+        topics::CAN_RAW,
+        per_item(frames, topics::encode_can_raw, |b, f| {
+            topics::serde_payload(b, &topics::messages::CanRaw::from(f))
+        }),
+    );
+    for (topic, samples) in &c.samples {
+        add(
+            topic,
+            per_item(
+                samples,
+                |b, (t, s)| {
+                    topics::encode_sample(b, *t, s);
+                },
+                |b, (t, s)| topics::with_message(*t, s, Serde(b)),
+            ),
+        );
+    }
+    add(
+        topics::IMU_EULER,
+        per_item(&c.attitudes, topics::encode_euler, |b, a| {
+            topics::serde_payload(b, &topics::messages::ImuEuler::from(a))
+        }),
+    );
+    for (topic, msgs) in &c.can {
+        let layout = topics::CanLayout::new(msgs[0].spec);
+        add(
+            topic,
+            per_item(
+                msgs,
+                |b, m| layout.encode(b, m),
+                |b, m| topics::serde_payload(b, &topics::CanSignals(m)),
+            ),
+        );
+    }
+    costs
 }
 
 fn main() {
@@ -250,5 +421,31 @@ fn main() {
         quarter.input_bytes as f64 / 1e6,
         kb(hwm_full),
         full.input_bytes as f64 / 1e6
+    );
+    println!("  JSON encoding per topic: direct writer vs serde_json, same message values");
+    println!(
+        "    {:<28} {:>9} {:>9} {:>9} {:>7} {:>10}",
+        "topic", "messages", "fast ns", "serde ns", "serde/", "serde adds"
+    );
+    let mut added = 0.0;
+    for c in &full.encoding {
+        let extra = (c.serde_ns - c.fast_ns) * c.messages as f64 / 1e9;
+        added += extra;
+        println!(
+            "    {:<28} {:>9} {:>9.1} {:>9.1} {:>6.2}x {:>8.3} s",
+            c.topic,
+            c.messages,
+            c.fast_ns,
+            c.serde_ns,
+            c.serde_ns / c.fast_ns.max(1e-9),
+            extra
+        );
+    }
+    println!(
+        "    serde everywhere would add {:.3} s to the {:.3} s conversion ({:.2} x floor -> {:.2} x)",
+        added,
+        secs,
+        secs / floor,
+        (secs + added) / floor
     );
 }

@@ -55,11 +55,11 @@ impl<'a> Obj<'a> {
         self
     }
 
+    /// The pair when `v` is known, nothing otherwise (as serde writes an `Option` field with
+    /// `skip_serializing_if = "Option::is_none"`).
     pub fn opt_f64(&mut self, key: &str, v: Option<f64>) -> &mut Self {
-        let out = self.key(key);
-        match v {
-            Some(v) => f64_value(out, v),
-            None => out.extend_from_slice(b"null"),
+        if let Some(v) = v {
+            self.f64(key, v);
         }
         self
     }
@@ -95,14 +95,6 @@ impl<'a> Obj<'a> {
         f(&mut inner);
         inner.end();
         self
-    }
-
-    /// `"key":{"sec":..,"nsec":..}` for a time in ns.
-    pub fn time(&mut self, key: &str, ns: u64) -> &mut Self {
-        self.obj(key, |o| {
-            o.u64("sec", ns / 1_000_000_000)
-                .u64("nsec", ns % 1_000_000_000);
-        })
     }
 
     pub fn end(self) {
@@ -320,12 +312,15 @@ mod tests {
             .i64("b", i64::MIN)
             .bool("c", true)
             .opt_f64("d", None)
-            .time("t", 1_700_000_000_123_456_789);
+            .opt_f64("e", Some(0.5))
+            .obj("t", |t| {
+                t.u64("sec", 1_700_000_000).u64("nsec", 123_456_789);
+            });
         o.end();
         assert_eq!(
             String::from_utf8(out).unwrap(),
             format!(
-                "{{\"a\":{},\"b\":{},\"c\":true,\"d\":null,\"t\":{{\"sec\":1700000000,\"nsec\":123456789}}}}",
+                "{{\"a\":{},\"b\":{},\"c\":true,\"e\":0.5,\"t\":{{\"sec\":1700000000,\"nsec\":123456789}}}}",
                 u64::MAX,
                 i64::MIN
             )

@@ -285,6 +285,10 @@ fn python_mcap_reader_and_jsonschema_accept_every_message() {
         "foxglove.FrameTransform"
     );
     assert_eq!(report["compression"], serde_json::json!(["zstd"]));
+    // Every fixed topic was validated against its schema.
+    for topic in mb_convert::topics::FIXED {
+        assert!(counts.contains_key(topic), "{topic} not in the ride");
+    }
     // Events = box event records + the bad block + its sequence gap.
     assert_eq!(
         counts["/events"].as_u64(),
@@ -580,32 +584,39 @@ fn foxglove_layout_paths_exist_in_a_converted_ride() {
     let out = dir.path().join("ride.mcap");
     convert(&[dir.path().join("logs")], &quiet(&out), &mut |_| {}).unwrap();
     let msgs = read_mcap(&out);
-    let mut first: BTreeMap<String, Value> = BTreeMap::new();
+    // The fields each topic's messages carry (a field that is not known yet is left out).
+    let mut fields: BTreeMap<String, std::collections::BTreeSet<String>> = BTreeMap::new();
     for m in &msgs {
-        first
-            .entry(m.topic.clone())
-            .or_insert_with(|| serde_json::from_slice(&m.data).unwrap());
+        let value: Value = serde_json::from_slice(&m.data).unwrap();
+        let seen = fields.entry(m.topic.clone()).or_default();
+        seen.extend(
+            value
+                .as_object()
+                .into_iter()
+                .flatten()
+                .map(|(k, _)| k.clone()),
+        );
     }
     let mut checked = 0;
     for (panel, config) in layout["configById"].as_object().unwrap() {
         for path in config["paths"].as_array().into_iter().flatten() {
             let value = path["value"].as_str().unwrap();
             let (topic, field) = value.split_once('.').unwrap();
-            let msg = first
+            let seen = fields
                 .get(topic)
                 .unwrap_or_else(|| panic!("{panel}: topic {topic} not in the MCAP"));
             assert!(
-                msg.get(field).is_some(),
+                seen.contains(field),
                 "{panel}: {topic} has no field {field}"
             );
             checked += 1;
         }
         if let Some(topic) = config["topicToRender"].as_str() {
-            assert!(first.contains_key(topic), "{panel}: {topic}");
+            assert!(fields.contains_key(topic), "{panel}: {topic}");
         }
     }
     assert!(checked >= 12, "{checked}");
-    assert!(first.contains_key("/imu/attitude"));
+    assert!(fields.contains_key("/imu/attitude"));
 }
 
 /// The simulator's sample logs (sample-logs/ at the workspace root): each ride converts without
