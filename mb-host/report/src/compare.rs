@@ -9,7 +9,7 @@ use crate::analysis::{
 };
 use crate::eco::EcoReference;
 use crate::report::{hms, summarize, AnalyzedRide, RideSummary};
-use crate::stats::{spread_of, Running, Spread};
+use crate::stats::{crank_angle_spread, opt, signed, spread_of, Running, Spread};
 
 /// One row of the road-test table.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -49,7 +49,8 @@ pub struct ModeStats {
     pub distance_km: Spread,
     /// Per-ride duration, s.
     pub duration_s: Spread,
-    /// Ignition advance at the speed limit, pooled over all events of the mode, deg BTDC.
+    /// Ignition advance at the speed limit, pooled over all events of the mode, signed: deg
+    /// before TDC, negative = after TDC (printed as `x deg BTDC` / `x deg ATDC`).
     pub at_limit_ignition_advance_deg: Spread,
     /// Throttle valve at the speed limit, pooled time-weighted mean, %.
     pub at_limit_throttle_percent: Option<f64>,
@@ -232,14 +233,16 @@ pub fn compare(original: &[AnalyzedRide], vc: &[AnalyzedRide]) -> Comparison {
     let verdict = match (difference, combined) {
         (None, _) => "No comparison: a mode has no ride with both distance and fuel.".to_string(),
         (Some(d), None) => format!(
-            "Difference {d:+.3} l/100 km (original minus VC) from n = {} original and n = {} VC ride(s): with fewer than 2 rides in a mode there is no ride-to-ride spread to judge it against.",
-            o_stats.n, v_stats.n
+            "Difference {} l/100 km (original minus VC) from n = {} original and n = {} VC ride(s): with fewer than 2 rides in a mode there is no ride-to-ride spread to judge it against.",
+            signed(d, 3), o_stats.n, v_stats.n
         ),
         (Some(d), Some(c)) if d.abs() <= c => format!(
-            "The difference ({d:+.3} l/100 km) is within the spread of the rides (combined standard deviation {c:.3} l/100 km): not conclusive."
+            "The difference ({} l/100 km) is within the spread of the rides (combined standard deviation {c:.3} l/100 km): not conclusive.",
+            signed(d, 3)
         ),
         (Some(d), Some(c)) => format!(
-            "The difference ({d:+.3} l/100 km) is larger than the spread of the rides (combined standard deviation {c:.3} l/100 km)."
+            "The difference ({} l/100 km) is larger than the spread of the rides (combined standard deviation {c:.3} l/100 km).",
+            signed(d, 3)
         ),
     };
     let (os, og) = pooled_bins(&o_refs);
@@ -258,10 +261,6 @@ pub fn compare(original: &[AnalyzedRide], vc: &[AnalyzedRide]) -> Comparison {
         gradient_bins: compare_bins(&GRADIENT_EDGES_PERCENT, &og, &vg),
         warnings,
     }
-}
-
-fn opt(x: Option<f64>, digits: usize) -> String {
-    x.map_or("n/a".to_string(), |v| format!("{v:.digits$}"))
 }
 
 fn spread_text(s: &Spread, digits: usize) -> String {
@@ -340,9 +339,9 @@ pub fn render_text(c: &Comparison) -> String {
     for st in [&c.original, &c.vc] {
         let _ = writeln!(
             s,
-            "{:<9} ignition advance {} deg BTDC   throttle {} %   fuel/cycle {} ul",
+            "{:<9} ignition {}   throttle {} %   fuel/cycle {} ul",
             st.mode.name(),
-            spread_text(&st.at_limit_ignition_advance_deg, 1),
+            crank_angle_spread(&st.at_limit_ignition_advance_deg, 1),
             opt(st.at_limit_throttle_percent, 1),
             opt(st.at_limit_fuel_per_cycle_ul, 2)
         );

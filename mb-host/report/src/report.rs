@@ -13,7 +13,7 @@ use crate::analysis::{
     GRADIENT_EDGES_PERCENT, SPEED_BAND_EDGES_KMH,
 };
 use crate::eco::{EcoReference, EcoScore};
-use crate::stats::Spread;
+use crate::stats::{crank_angle_spread, opt, signed, Spread};
 
 /// How rides are analysed.
 #[derive(Clone, Debug, Default)]
@@ -145,9 +145,14 @@ pub struct RideSummary {
     pub temperature_c: Option<f64>,
     /// Front-wheel distance, km.
     pub distance_km: Option<f64>,
-    /// Rear (TSS) distance, km.
+    /// Rear (TSS) distance over the intervals where the rear velocity was valid at both ends,
+    /// km (null when there are none). It covers only that part of the ride.
     pub rear_distance_km: Option<f64>,
-    /// Front vs rear over the intervals both were valid, % of front.
+    /// Front-wheel distance over the same intervals as `rear_distance_km`, km: what the rear
+    /// distance is compared with.
+    pub rear_covered_front_distance_km: Option<f64>,
+    /// Rear minus front over those intervals, % of `rear_covered_front_distance_km` (null below
+    /// 10 m).
     pub distance_disagreement_percent: Option<f64>,
     /// True when the disagreement exceeds the calibration's threshold.
     pub distance_flagged: bool,
@@ -177,7 +182,8 @@ pub struct RideSummary {
     pub at_limit_fuel_per_cycle_mg: Option<f64>,
     /// Engine speed at the limit, rpm.
     pub at_limit_rpm: Option<f64>,
-    /// Ignition advance at the limit, deg before TDC (negative = after TDC).
+    /// Ignition advance at the limit, signed: deg before TDC, negative = after TDC (printed as
+    /// `x deg BTDC` / `x deg ATDC`).
     pub at_limit_ignition_advance_deg: Spread,
     /// Mean throttle valve position over the ride, % (time-weighted).
     pub throttle_mean_percent: Option<f64>,
@@ -250,8 +256,10 @@ pub fn summarize(ride: &AnalyzedRide, eco_reference: Option<&EcoReference>) -> R
             acc.injections_default_battery, cal.injector.default_battery_v
         ));
     }
-    let rear_distance_km =
-        (acc.distance_front_rear_covered_m > 0.0).then(|| acc.distance_rear_m / 1000.0);
+    let rear_covered = acc.distance_front_rear_covered_m > 0.0;
+    let rear_distance_km = rear_covered.then(|| acc.distance_rear_m / 1000.0);
+    let rear_covered_front_distance_km =
+        rear_covered.then(|| acc.distance_front_rear_covered_m / 1000.0);
     let distance_disagreement_percent = (acc.distance_front_rear_covered_m >= 10.0).then(|| {
         (acc.distance_rear_m - acc.distance_front_rear_covered_m)
             / acc.distance_front_rear_covered_m
@@ -297,6 +305,7 @@ pub fn summarize(ride: &AnalyzedRide, eco_reference: Option<&EcoReference>) -> R
         temperature_c: None,
         distance_km,
         rear_distance_km,
+        rear_covered_front_distance_km,
         distance_disagreement_percent,
         distance_flagged,
         fuel_ml,
@@ -399,10 +408,6 @@ pub fn build_report(rides: &[AnalyzedRide]) -> Report {
     }
 }
 
-fn opt(x: Option<f64>, digits: usize) -> String {
-    x.map_or("n/a".to_string(), |v| format!("{v:.digits$}"))
-}
-
 /// h:mm:ss.
 pub fn hms(seconds: f64) -> String {
     let s = seconds.max(0.0).round() as u64;
@@ -411,6 +416,33 @@ pub fn hms(seconds: f64) -> String {
 
 fn mode_name(m: Option<Mode>) -> &'static str {
     m.map_or("unknown", Mode::name)
+}
+
+/// The rear (TSS) distance against the front distance over the part of the ride both cover (the
+/// intervals where the rear speed was valid at both ends; the MECU marks it invalid below its
+/// slip-check speed, so stops and slow riding are left out):
+/// `rear/TSS 1.182 km vs front 1.181 km over the part where the rear speed was valid (93 % of
+/// the distance): +0.1 %`.
+fn rear_text(r: &RideSummary) -> String {
+    let (Some(rear), Some(front)) = (r.rear_distance_km, r.rear_covered_front_distance_km) else {
+        return "rear/TSS: no valid rear velocity in the log, front and rear not compared".into();
+    };
+    let share = match r.distance_km {
+        // Rounded down: 99.6 % is not "100 %" of the distance.
+        Some(d) if d > 0.0 => format!(" ({:.0} % of the distance)", (front / d * 100.0).floor()),
+        _ => String::new(),
+    };
+    let verdict = match r.distance_disagreement_percent {
+        Some(d) => format!(
+            "{} %{}",
+            signed(d, 1),
+            if r.distance_flagged { ", DISAGREE" } else { "" }
+        ),
+        None => "too short to compare (< 10 m)".to_string(),
+    };
+    format!(
+        "rear/TSS {rear:.3} km vs front {front:.3} km over the part where the rear speed was valid{share}: {verdict}"
+    )
 }
 
 /// Plain-text rendering.
@@ -426,22 +458,14 @@ pub fn render_text(report: &Report) -> String {
             if r.mixed_modes { ", mixed" } else { "" },
             r.start_utc.as_deref().unwrap_or("start unknown")
         );
-        let rear = match (r.rear_distance_km, r.distance_disagreement_percent) {
-            (Some(km), Some(d)) => format!(
-                " (rear/TSS {km:.3} km, {d:+.1} %{})",
-                if r.distance_flagged { ", DISAGREE" } else { "" }
-            ),
-            (Some(km), None) => format!(" (rear/TSS {km:.3} km)"),
-            _ => " (no rear/TSS velocity)".to_string(),
-        };
         let _ = writeln!(
             s,
-            "  duration {}   distance {} km{}   max {:.1} km/h",
+            "  duration {}   distance {} km   max {:.1} km/h",
             hms(r.duration_s),
             opt(r.distance_km, 3),
-            rear,
             r.max_velocity_kmh
         );
+        let _ = writeln!(s, "  {}", rear_text(r));
         let _ = writeln!(
             s,
             "  fuel {} ml ({} injections)   {} l/100 km   CO2 {} g/km, {} g ({} g/l)",
@@ -452,25 +476,25 @@ pub fn render_text(report: &Report) -> String {
             opt(r.co2_g, 0),
             r.co2_g_per_litre
         );
-        let adv = &r.at_limit_ignition_advance_deg;
         let _ = writeln!(
             s,
-            "  at the limit {} % of the time: throttle {} %, fuel/cycle {} ul ({} mg), {} rpm, ignition {} ± {} deg BTDC (n={})",
+            "  at the limit {} % of the time: throttle {} %, fuel/cycle {} ul ({} mg), {} rpm, ignition {}",
             opt(r.at_limit_share_percent, 1),
             opt(r.at_limit_throttle_percent, 1),
             opt(r.at_limit_fuel_per_cycle_ul.mean, 2),
             opt(r.at_limit_fuel_per_cycle_mg, 2),
             opt(r.at_limit_rpm, 0),
-            opt(adv.mean, 1),
-            opt(adv.std_dev, 1),
-            adv.n
+            crank_angle_spread(&r.at_limit_ignition_advance_deg, 1)
         );
         match &r.eco {
             Some(e) => {
                 let _ = writeln!(
                     s,
-                    "  eco-score {:+.1} % (saved {:.1} ml against {:.1} ml expected in original mode for this speed profile; {:.0} % of the time covered)",
-                    e.score_percent, e.saved_ml, e.expected_ml, e.coverage_percent
+                    "  eco-score {} % (saved {:.1} ml against {:.1} ml expected in original mode for this speed profile; {:.0} % of the time covered)",
+                    signed(e.score_percent, 1),
+                    e.saved_ml,
+                    e.expected_ml,
+                    e.coverage_percent
                 );
             }
             None => {
@@ -504,7 +528,7 @@ pub fn render_text(report: &Report) -> String {
             opt(r.co2_g_per_km, 1),
             r.eco
                 .as_ref()
-                .map_or("-".to_string(), |e| format!("{:+.1}", e.score_percent)),
+                .map_or("-".to_string(), |e| signed(e.score_percent, 1)),
             if r.is_partial() { "  PARTIAL" } else { "" }
         );
     }

@@ -1,4 +1,5 @@
-//! Small running statistics (Welford), so the report streams a ride in constant memory.
+//! Small running statistics (Welford), so the report streams a ride in constant memory, and the
+//! number formatting the printed report and compare share (signed values, crank angles).
 
 use serde::Serialize;
 
@@ -93,6 +94,60 @@ pub struct Spread {
     pub n: u64,
 }
 
+/// `x` with `digits` decimals (a value that shows as zero without a sign: `0.0`, not `-0.0`),
+/// or `n/a`.
+pub fn opt(x: Option<f64>, digits: usize) -> String {
+    x.map_or("n/a".to_string(), |v| {
+        let v = if rounds_to_zero(v, digits) { 0.0 } else { v };
+        format!("{v:.digits$}")
+    })
+}
+
+/// True when `x` shows as zero with `digits` decimals (0.04 with 1 decimal, -0.0).
+fn rounds_to_zero(x: f64, digits: usize) -> bool {
+    format!("{:.digits$}", x.abs())
+        .bytes()
+        .all(|b| b == b'0' || b == b'.')
+}
+
+/// `x` with `digits` decimals and an explicit sign (`+0.1`, `-2.5`), except that a value that
+/// shows as zero is printed unsigned (`0.0`, never `-0.0` or `+0.0`).
+pub fn signed(x: f64, digits: usize) -> String {
+    if rounds_to_zero(x, digits) {
+        format!("{:.digits$}", 0.0)
+    } else {
+        format!("{x:+.digits$}")
+    }
+}
+
+/// A crank angle given in degrees before top dead centre (the logs' and the tables' signed
+/// convention: positive = before TDC, negative = after TDC), printed the way the paper writes
+/// it: `5.0 deg BTDC`, `13.6 deg ATDC` (for -13.6), `0.0 deg at TDC` when it shows as zero;
+/// `n/a` when not finite.
+pub fn crank_angle(deg_btdc: f64, digits: usize) -> String {
+    if !deg_btdc.is_finite() {
+        "n/a".to_string()
+    } else if rounds_to_zero(deg_btdc, digits) {
+        format!("{:.digits$} deg at TDC", 0.0)
+    } else if deg_btdc > 0.0 {
+        format!("{deg_btdc:.digits$} deg BTDC")
+    } else {
+        format!("{:.digits$} deg ATDC", -deg_btdc)
+    }
+}
+
+/// Mean ± standard deviation (n) of a crank angle in degrees before TDC: the mean's sign picks
+/// BTDC/ATDC, the spread is unsigned: `13.6 deg ATDC ± 12.4 deg (n=68828)`.
+pub fn crank_angle_spread(s: &Spread, digits: usize) -> String {
+    format!(
+        "{} ± {} (n={})",
+        s.mean.map_or("n/a".to_string(), |m| crank_angle(m, digits)),
+        s.std_dev
+            .map_or("n/a".to_string(), |d| format!("{:.digits$} deg", d.abs())),
+        s.n
+    )
+}
+
 /// Mean and sample standard deviation of a slice (for per-ride values in compare).
 pub fn spread_of(values: &[f64]) -> Spread {
     let mut r = Running::default();
@@ -142,6 +197,51 @@ mod tests {
         a.merge(&b);
         assert!((a.mean().unwrap() - all.mean().unwrap()).abs() < 1e-12);
         assert!((a.std_dev().unwrap() - all.std_dev().unwrap()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn crank_angles_print_btdc_or_atdc() {
+        assert_eq!(crank_angle(5.0, 1), "5.0 deg BTDC");
+        assert_eq!(crank_angle(-13.6, 1), "13.6 deg ATDC");
+        assert_eq!(crank_angle(0.0, 1), "0.0 deg at TDC");
+        assert_eq!(crank_angle(-0.0, 1), "0.0 deg at TDC");
+        assert_eq!(crank_angle(-0.04, 1), "0.0 deg at TDC");
+        assert_eq!(crank_angle(0.04, 1), "0.0 deg at TDC");
+        assert_eq!(crank_angle(-10.0, 0), "10 deg ATDC");
+        assert_eq!(crank_angle(f64::NAN, 1), "n/a");
+        let spread = |mean, std_dev, n| Spread { mean, std_dev, n };
+        assert_eq!(
+            crank_angle_spread(&spread(Some(-13.6), Some(12.4), 68828), 1),
+            "13.6 deg ATDC ± 12.4 deg (n=68828)"
+        );
+        assert_eq!(
+            crank_angle_spread(&spread(Some(5.0), Some(0.0), 3), 1),
+            "5.0 deg BTDC ± 0.0 deg (n=3)"
+        );
+        assert_eq!(
+            crank_angle_spread(&spread(Some(-0.0), None, 1), 1),
+            "0.0 deg at TDC ± n/a (n=1)"
+        );
+        assert_eq!(
+            crank_angle_spread(&spread(None, None, 0), 1),
+            "n/a ± n/a (n=0)"
+        );
+    }
+
+    #[test]
+    fn signed_zero_prints_unsigned() {
+        assert_eq!(signed(0.123, 1), "+0.1");
+        assert_eq!(signed(-2.55, 2), "-2.55");
+        assert_eq!(signed(0.0, 1), "0.0");
+        assert_eq!(signed(-0.0, 1), "0.0");
+        assert_eq!(signed(-0.04, 1), "0.0");
+        assert_eq!(signed(0.04, 1), "0.0");
+        assert_eq!(signed(-0.05001, 1), "-0.1");
+        assert_eq!(signed(3.0, 0), "+3");
+        assert_eq!(opt(None, 2), "n/a");
+        assert_eq!(opt(Some(1.26), 1), "1.3");
+        assert_eq!(opt(Some(-0.04), 1), "0.0");
+        assert_eq!(opt(Some(-1.5), 1), "-1.5");
     }
 
     #[test]

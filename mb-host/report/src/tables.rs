@@ -1,4 +1,8 @@
 //! Per-cycle and per-ride tables as polars DataFrames, exported as CSV and Parquet.
+//!
+//! Ignition columns are signed, named `..._deg_btdc`: degrees before top dead centre, negative =
+//! after TDC (the printed report writes `13.6 deg ATDC` for -13.6). Their spread
+//! (`at_limit_ignition_advance_std_deg`) is unsigned.
 
 use std::fs::File;
 use std::path::Path;
@@ -87,7 +91,7 @@ pub fn cycles_frame(rides: &[AnalyzedRide]) -> Result<DataFrame> {
         col_f64("battery_v", batt),
         col_f64("fuel_ul", fuel),
         col_f64("fuel_mg", fuel_mg),
-        col_opt("ignition_advance_deg", adv),
+        col_opt("ignition_advance_deg_btdc", adv),
         col_opt("gradient_percent", grad),
     ])?;
     Ok(df)
@@ -102,7 +106,7 @@ pub fn speed_band_frame(cycles: &DataFrame) -> Result<DataFrame> {
     let fuel = cycles.group_by_stable(keys)?.select(["fuel_ul"]).sum()?;
     let pulse = cycles
         .group_by_stable(keys)?
-        .select(["pulse_us", "ignition_advance_deg"])
+        .select(["pulse_us", "ignition_advance_deg_btdc"])
         .mean()?;
     let count = cycles.group_by_stable(keys)?.select(["fuel_ul"]).count()?;
     let mut out = fuel;
@@ -142,6 +146,10 @@ pub fn rides_frame(summaries: &[RideSummary]) -> Result<DataFrame> {
         col_opt("distance_km", f(&|r| r.distance_km)),
         col_opt("rear_distance_km", f(&|r| r.rear_distance_km)),
         col_opt(
+            "rear_covered_front_distance_km",
+            f(&|r| r.rear_covered_front_distance_km),
+        ),
+        col_opt(
             "distance_disagreement_percent",
             f(&|r| r.distance_disagreement_percent),
         ),
@@ -163,7 +171,7 @@ pub fn rides_frame(summaries: &[RideSummary]) -> Result<DataFrame> {
             f(&|r| r.at_limit_fuel_per_cycle_ul.mean),
         ),
         col_opt(
-            "at_limit_ignition_advance_mean_deg",
+            "at_limit_ignition_advance_mean_deg_btdc",
             f(&|r| r.at_limit_ignition_advance_deg.mean),
         ),
         col_opt(

@@ -318,3 +318,70 @@ fn road_cycle_compare_saving_matches_docs_simulation_md() {
          (`{MARKER} {stated} -->`) states {stated} %: more than 0.1 percentage points apart"
     );
 }
+
+/// `text` with every number that directly precedes `unit` (e.g. ` deg BTDC`), as written.
+fn numbers_before<'a>(text: &'a str, unit: &str) -> Vec<&'a str> {
+    let mut found = Vec::new();
+    let mut rest = 0;
+    while let Some(i) = text[rest..].find(unit) {
+        let end = rest + i;
+        let start = text[..end]
+            .rfind(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == '+'))
+            .map_or(0, |j| j + 1);
+        found.push(&text[start..end]);
+        rest = end + unit.len();
+    }
+    found
+}
+
+/// What the user reads: ignition timing as the paper writes it (`13.6 deg ATDC`, never
+/// `-13.6 deg BTDC`), no `-0.0`, and the rear/TSS line naming the distance it compares over.
+#[test]
+fn printed_report_and_compare_read_unambiguously() {
+    let folders: Vec<PathBuf> = ["s1-original", "s1-vc", "step-test-original", "step-test-vc"]
+        .iter()
+        .map(|f| sample_logs().join(f))
+        .collect();
+    let rides = report::analyze_inputs(&folders, &AnalysisSettings::default())
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let built = report::build_report(&rides);
+    let report_text = report::render_text(&built);
+    let compare_text = compare::render_text(road_cycle_comparison());
+    for (what, text) in [("report", &report_text), ("compare", &compare_text)] {
+        for unit in [" deg BTDC", " deg ATDC", " deg at TDC"] {
+            let numbers = numbers_before(text, unit);
+            for n in &numbers {
+                assert!(
+                    !n.starts_with('-') && !n.starts_with('+') && n.parse::<f64>().is_ok(),
+                    "{what}: `{n}{unit}` (a signed or malformed angle) in\n{text}"
+                );
+            }
+        }
+        let angles = [" deg BTDC", " deg ATDC", " deg at TDC"]
+            .iter()
+            .map(|u| numbers_before(text, u).len())
+            .sum::<usize>();
+        assert!(angles >= 2, "{what}: no ignition timing printed in\n{text}");
+        assert!(!text.contains("-0.0"), "{what}: `-0.0` printed in\n{text}");
+    }
+    assert!(
+        numbers_before(&compare_text, " deg ATDC").len() == 1,
+        "compare: the original road cycle's ignition is retarded (after TDC) at the limit:\n{compare_text}"
+    );
+    for r in &built.rides {
+        let front = r
+            .rear_covered_front_distance_km
+            .unwrap_or_else(|| panic!("{}: the sample logs record the rear (TSS) speed", r.file));
+        let line = report_text
+            .lines()
+            .find(|l| l.contains(&format!("vs front {front:.3} km over the part")))
+            .unwrap_or_else(|| {
+                panic!(
+                    "{}: no line names the {front:.3} km over which rear/TSS and front are compared:\n{report_text}",
+                    r.file
+                )
+            });
+        assert!(line.trim_start().starts_with("rear/TSS"), "{line}");
+        assert!(line.contains("where the rear speed was valid"), "{line}");
+    }
+}
