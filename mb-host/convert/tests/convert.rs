@@ -285,9 +285,11 @@ fn python_mcap_reader_and_jsonschema_accept_every_message() {
         "foxglove.FrameTransform"
     );
     assert_eq!(report["compression"], serde_json::json!(["zstd"]));
-    // Every fixed topic was validated against its schema.
+    // Every fixed topic was validated against its schema, but /engine/crank_tooth: the
+    // generator writes no crank-tooth records (the unit tests validate that topic's payloads).
     for topic in mb_convert::topics::FIXED {
-        assert!(counts.contains_key(topic), "{topic} not in the ride");
+        let absent = topic == mb_convert::topics::CRANK_TOOTH;
+        assert_eq!(counts.contains_key(topic), !absent, "{topic}");
     }
     // Events = box event records + the bad block + its sequence gap.
     assert_eq!(
