@@ -143,10 +143,11 @@ impl Recording {
     }
 
     /// The first write error, if the disk refused a block.
-    pub fn write_error(&self) -> Option<String> {
-        self.sink
-            .error()
-            .map(|(path, e)| format!("writing {}: {e}", path.display()))
+    pub fn write_error(&self) -> Option<CaptureError> {
+        self.sink.error().map(|(path, e)| CaptureError::Write {
+            path: path.to_path_buf(),
+            source: io::Error::new(e.kind(), e.to_string()),
+        })
     }
 
     fn emit(&mut self, t_us: u64, kind: RecordKind) {
@@ -335,21 +336,55 @@ pub struct RunOptions {
     pub rcvbuf: usize,
 }
 
-/// Why a capture could not start or had to stop.
-#[derive(Debug)]
+/// Why a capture or replay could not start or had to stop. Every variant names the interface
+/// or file; the OS error is the `source()`.
+#[derive(Debug, thiserror::Error)]
 pub enum CaptureError {
-    /// Interface missing, down or not CAN at start (exit code 2).
+    /// Interface missing, down or not CAN at start (the message says which, and what to do).
+    #[error("{0}")]
     Interface(String),
-    /// Anything else (exit code 1).
-    Io(String),
-}
-
-impl std::fmt::Display for CaptureError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Interface(m) | Self::Io(m) => f.write_str(m),
-        }
-    }
+    /// The CAN socket could not be opened.
+    #[error("opening CAN interface `{iface}`")]
+    Open {
+        iface: String,
+        #[source]
+        source: io::Error,
+    },
+    /// The recording could not be started in the output folder.
+    #[error("starting a recording in {}", dir.display())]
+    Start {
+        dir: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    /// Writing the recording failed (the card-layout file is named).
+    #[error("writing {}", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    /// Receiving from, or sending to, the interface failed.
+    #[error("{action} `{iface}`")]
+    Socket {
+        /// `receiving on` or `sending on`.
+        action: &'static str,
+        iface: String,
+        #[source]
+        source: io::Error,
+    },
+    /// The filter entries do not fit the measurement box's CAN selection.
+    #[error(transparent)]
+    Filter(#[from] crate::filter::SelectionError),
+    /// The replay input could not be loaded.
+    #[error(transparent)]
+    Discover(#[from] mb_rides::DiscoverError),
+    /// The replay input holds no session, or several and none (or an unknown one) was chosen.
+    #[error("{0}")]
+    Session(String),
+    /// SIGINT/SIGTERM handlers could not be installed.
+    #[error("installing the signal handler")]
+    Signal(#[source] io::Error),
 }
 
 fn is_interface_gone(e: &io::Error) -> bool {
@@ -379,17 +414,17 @@ pub fn run(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<CaptureStats, Ca
             Duration::from_micros(POLL_INTERVAL_US),
         )
     };
-    let mut receiver = Some(open().map_err(|e| {
-        CaptureError::Interface(format!("opening CAN interface `{}`: {e}", opts.iface))
+    let mut receiver = Some(open().map_err(|source| CaptureError::Open {
+        iface: opts.iface.clone(),
+        source,
     })?);
     let hardware = receiver.as_ref().is_some_and(Receiver::hardware_timestamps);
     let start = clock::anchor_now();
-    let mut rec = Recording::start(&opts.setup, None, start).map_err(|e| {
-        CaptureError::Io(format!(
-            "starting a recording in {}: {e}",
-            opts.setup.dir.display()
-        ))
-    })?;
+    let mut rec =
+        Recording::start(&opts.setup, None, start).map_err(|source| CaptureError::Start {
+            dir: opts.setup.dir.clone(),
+            source,
+        })?;
     rec.stats.hardware_timestamps = hardware;
     let deadline = opts
         .duration
@@ -428,7 +463,7 @@ pub fn run(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<CaptureStats, Ca
         }
         rec.poll(now, clock::realtime_us());
         if let Some(e) = rec.write_error() {
-            failure = Some(CaptureError::Io(e));
+            failure = Some(e);
             break;
         }
         let Some(rx) = receiver.as_mut() else {
@@ -500,10 +535,11 @@ pub fn run(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<CaptureStats, Ca
                 rec.on_interface_lost(now, errno);
             }
             Err(e) => {
-                failure = Some(CaptureError::Io(format!(
-                    "receiving on `{}`: {e}",
-                    opts.iface
-                )));
+                failure = Some(CaptureError::Socket {
+                    action: "receiving on",
+                    iface: opts.iface.clone(),
+                    source: e,
+                });
                 break;
             }
         }

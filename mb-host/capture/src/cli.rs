@@ -1,16 +1,15 @@
-//! clap arguments and entry points of `mb-host capture` and `mb-host replay`.
-//!
-//! Exit codes: 0 done, 1 failed while running (disk, socket), 2 bad arguments or the
-//! interface is missing / down / not CAN at start.
+//! clap arguments and entry points of `mb-host capture` and `mb-host replay`. Errors are
+//! returned ([`CaptureError`]: interface missing or down, socket, disk); `mb-host` prints them
+//! and picks the exit status. Argument values are checked by clap (usage errors).
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Duration;
 
-use clap::Args;
+use clap::{Args, ValueEnum};
 use mb_firmware::recorder::SplitPolicy;
+use mb_rides::Outcome;
 use signal_hook::consts::{SIGINT, SIGTERM};
 
 use crate::capture::{self, CaptureError, RecordingSetup, RunOptions};
@@ -28,10 +27,10 @@ pub struct CaptureArgs {
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     pub out: PathBuf,
     /// Stop after this many seconds (default: until Ctrl-C / SIGTERM).
-    #[arg(long, value_name = "S")]
-    pub duration: Option<f64>,
+    #[arg(long, value_name = "S", value_parser = positive_seconds)]
+    pub duration: Option<Duration>,
     /// Only these ids: ID[:MASK],... in hex (candump style; 8 digits or > 7FF = extended).
-    #[arg(long, value_name = "ID[:MASK],...", value_parser = filter::parse_arg)]
+    #[arg(long, value_name = "ID[:MASK],...", value_parser = filter::parse_list)]
     pub filter: Vec<Vec<IdFilter>>,
     /// Start a new split file at this size (MiB).
     #[arg(long, value_name = "MB", default_value_t = 64)]
@@ -60,13 +59,13 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub iface: String,
     /// Time scale: 2 = twice as fast.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = positive_number)]
     pub speed: f64,
     /// Start over at the end, until Ctrl-C.
     #[arg(long = "loop")]
     pub looped: bool,
     /// Only these ids: ID[:MASK],... in hex.
-    #[arg(long, value_name = "ID[:MASK],...", value_parser = filter::parse_arg)]
+    #[arg(long, value_name = "ID[:MASK],...", value_parser = filter::parse_list)]
     pub filter: Vec<Vec<IdFilter>>,
     /// Give E2E messages a continuous alive counter and a fresh CRC (so ECUs accept them).
     #[arg(long)]
@@ -79,37 +78,56 @@ pub struct ReplayArgs {
     pub spin_us: u64,
 }
 
+/// clap value parser: a positive number.
+fn positive_number(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{text}` is not a positive number")),
+    }
+}
+
+/// clap value parser: a positive number of seconds.
+fn positive_seconds(text: &str) -> Result<Duration, String> {
+    positive_number(text)
+        .and_then(|s| Duration::try_from_secs_f64(s).map_err(|e| format!("`{text}`: {e}")))
+}
+
+impl CaptureArgs {
+    /// Checks what clap cannot check one value at a time: the `--filter` entries together fit
+    /// the box's CAN selection. `mb-host` reports a failure as a usage error.
+    pub fn check(&self) -> Result<(), filter::SelectionError> {
+        let filters: Vec<IdFilter> = self.filter.iter().flatten().copied().collect();
+        filter::selection(&filters).map(|_| ())
+    }
+}
+
 /// SIGINT/SIGTERM set the flag; a second one while the flag is set exits at once.
-fn stop_flag() -> Result<Arc<AtomicBool>, String> {
+fn stop_flag() -> Result<Arc<AtomicBool>, CaptureError> {
     let flag = Arc::new(AtomicBool::new(false));
     for sig in [SIGINT, SIGTERM] {
         signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&flag))
             .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&flag)))
-            .map_err(|e| format!("installing the signal handler: {e}"))?;
+            .map_err(CaptureError::Signal)?;
     }
     Ok(flag)
 }
 
-pub fn run_capture(args: CaptureArgs) -> ExitCode {
+/// `mb-host capture`: records until the duration has passed or SIGINT/SIGTERM; prints the
+/// statistics on stdout.
+pub fn run_capture(args: CaptureArgs) -> Result<Outcome, CaptureError> {
     let filters: Vec<IdFilter> = args.filter.into_iter().flatten().collect();
-    if let Err(e) = filter::selection(&filters) {
-        eprintln!("error: {e}");
-        return ExitCode::from(2);
-    }
-    let duration = match args.duration {
-        None => None,
-        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
-        Some(s) => {
-            eprintln!("error: --duration {s}: must be a positive number of seconds");
-            return ExitCode::from(2);
-        }
-    };
+    filter::selection(&filters)?;
+    let duration = args.duration;
     let filter_text = filters
         .iter()
         .map(|f| format!("{:X}:{:X}", f.id, f.mask))
         .collect::<Vec<_>>()
         .join(",");
-    let ts_text = format!("{:?}", args.timestamps).to_lowercase();
+    let ts_text = args
+        .timestamps
+        .to_possible_value()
+        .map(|v| v.get_name().to_string())
+        .unwrap_or_default();
     let opts = RunOptions {
         setup: RecordingSetup {
             dir: args.out.clone(),
@@ -126,83 +144,59 @@ pub fn run_capture(args: CaptureArgs) -> ExitCode {
         timestamps: args.timestamps,
         rcvbuf: args.rcvbuf,
     };
-    let stop = match stop_flag() {
-        Ok(f) => f,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(1);
-        }
-    };
-    match capture::run(&opts, &stop) {
-        Ok(s) => {
-            let files: Vec<String> = s.files.iter().map(|p| p.display().to_string()).collect();
-            println!(
-                "capture: {} frames received, {} logged, {} filtered, {} error frames, {} dropped by \
-                 the kernel, {} interface gap(s); {} timestamps; files: {}",
-                s.frames_received,
-                s.frames_logged,
-                s.frames_filtered,
-                s.error_frames,
-                s.kernel_drops,
-                s.interface_gaps,
-                if s.hardware_timestamps { "hardware" } else { "kernel software" },
-                files.join(" ")
-            );
-            ExitCode::SUCCESS
-        }
-        Err(CaptureError::Interface(m)) => {
-            eprintln!("error: {m}");
-            ExitCode::from(2)
-        }
-        Err(CaptureError::Io(m)) => {
-            eprintln!("error: {m}");
-            ExitCode::from(1)
-        }
-    }
+    let stop = stop_flag()?;
+    let s = capture::run(&opts, &stop)?;
+    let files: Vec<String> = s.files.iter().map(|p| p.display().to_string()).collect();
+    println!(
+        "capture: {} frames received, {} logged, {} filtered, {} error frames, {} dropped by the \
+         kernel, {} interface gap(s); {} timestamps; files: {}",
+        s.frames_received,
+        s.frames_logged,
+        s.frames_filtered,
+        s.error_frames,
+        s.kernel_drops,
+        s.interface_gaps,
+        if s.hardware_timestamps {
+            "hardware"
+        } else {
+            "kernel software"
+        },
+        files.join(" ")
+    );
+    Ok(Outcome::Complete)
 }
 
-pub fn run_replay(args: ReplayArgs) -> ExitCode {
-    if !(args.speed.is_finite() && args.speed > 0.0) {
-        eprintln!("error: --speed {}: must be a positive number", args.speed);
-        return ExitCode::from(2);
-    }
+/// `mb-host replay`: sends one session of the input; prints the summary on stdout.
+pub fn run_replay(args: ReplayArgs) -> Result<Outcome, CaptureError> {
     if let Some(m) = iface_error(&args.iface, iface_state(&args.iface)) {
-        eprintln!("error: {m}");
-        return ExitCode::from(2);
+        return Err(CaptureError::Interface(m));
     }
-    let rides = match mb_rides::discover(&args.logs) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
+    let rides = mb_rides::discover(&args.logs)?;
     let names: Vec<String> = rides.sessions.iter().map(|s| s.name()).collect();
     let chosen = match (&args.session, rides.sessions.len()) {
         (_, 0) => {
-            eprintln!("error: no session found in the input");
-            return ExitCode::from(2);
+            return Err(CaptureError::Session(
+                "no session found in the input".to_string(),
+            ))
         }
         (None, 1) => rides.sessions.first(),
         (None, _) => {
-            eprintln!(
-                "error: the input holds {} sessions; pick one with --session: {}",
+            return Err(CaptureError::Session(format!(
+                "the input holds {} sessions; pick one with --session: {}",
                 names.len(),
                 names.join(", ")
-            );
-            return ExitCode::from(2);
+            )))
         }
         (Some(want), _) => rides.sessions.iter().enumerate().find_map(|(i, s)| {
             (s.name() == *want || want.parse::<usize>().ok() == Some(i + 1)).then_some(s)
         }),
     };
     let Some(session) = chosen else {
-        eprintln!(
-            "error: no session `{}`; sessions: {}",
+        return Err(CaptureError::Session(format!(
+            "no session `{}`; sessions: {}",
             args.session.unwrap_or_default(),
             names.join(", ")
-        );
-        return ExitCode::from(2);
+        )));
     };
     let opts = ReplayOptions {
         iface: args.iface,
@@ -212,22 +206,13 @@ pub fn run_replay(args: ReplayArgs) -> ExitCode {
         rewrite_e2e: args.rewrite_e2e,
         spin: Duration::from_micros(args.spin_us),
     };
-    let stop = match stop_flag() {
-        Ok(f) => f,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(1);
-        }
-    };
+    let stop = stop_flag()?;
     eprintln!("replay: session {} on `{}`", session.name(), opts.iface);
-    match replay::run(session, &opts, &stop) {
-        Ok(summary) => {
-            println!("{summary}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(1)
-        }
-    }
+    let summary = replay::run(session, &opts, &stop).map_err(|source| CaptureError::Socket {
+        action: "replaying on",
+        iface: opts.iface.clone(),
+        source,
+    })?;
+    println!("{summary}");
+    Ok(Outcome::Complete)
 }

@@ -38,19 +38,12 @@ impl IdFilter {
 }
 
 /// Error naming the offending entry.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("filter entry `{entry}`: {reason}")]
 pub struct FilterError {
     pub entry: String,
     pub reason: &'static str,
 }
-
-impl std::fmt::Display for FilterError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "filter entry `{}`: {}", self.entry, self.reason)
-    }
-}
-
-impl std::error::Error for FilterError {}
 
 fn hex(text: &str) -> Option<u32> {
     let digits = text
@@ -101,24 +94,30 @@ pub fn parse_entry(entry: &str) -> Result<IdFilter, FilterError> {
     Ok(IdFilter { id, mask, extended })
 }
 
-/// Parse a comma-separated list (empty entries are errors).
+/// Parse a comma-separated list (empty entries are errors); the clap value parser of one
+/// `--filter` argument.
 pub fn parse_list(list: &str) -> Result<Vec<IdFilter>, FilterError> {
     list.split(',').map(parse_entry).collect()
 }
 
-/// clap value parser for one `--filter` argument (which may itself hold a list).
-pub fn parse_arg(list: &str) -> Result<Vec<IdFilter>, String> {
-    parse_list(list).map_err(|e| e.to_string())
+/// More filter entries than the measurement box's CAN selection holds.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "--filter: {entries} filter entries; at most {MAX_RULES} (the measurement box's rule limit)"
+)]
+pub struct SelectionError {
+    /// Entries given.
+    pub entries: usize,
 }
 
 /// The box's CAN selection for these filters: accept each entry, reject everything else; an
 /// empty list accepts every frame. At most [`MAX_RULES`] entries, as on the box.
-pub fn selection(filters: &[IdFilter]) -> Result<CanSelection, String> {
+pub fn selection(filters: &[IdFilter]) -> Result<CanSelection, SelectionError> {
+    let too_many = SelectionError {
+        entries: filters.len(),
+    };
     if filters.len() > MAX_RULES {
-        return Err(format!(
-            "{} filter entries; at most {MAX_RULES} (the measurement box's rule limit)",
-            filters.len()
-        ));
+        return Err(too_many);
     }
     let rules: Vec<Rule> = filters
         .iter()
@@ -131,7 +130,7 @@ pub fn selection(filters: &[IdFilter]) -> Result<CanSelection, String> {
             action: Action::Accept(None),
         })
         .collect();
-    CanSelection::new(&rules).map_err(|_| format!("more than {MAX_RULES} filter entries"))
+    CanSelection::new(&rules).map_err(|_| too_many)
 }
 
 /// Whether the selection keeps the frame (standard/extended id as on the wire).
@@ -214,6 +213,9 @@ mod tests {
         let mut all = selection(&[]).unwrap();
         assert!(keep(&mut all, 0x7FF, false, 0) && keep(&mut all, 0x1234_5678, true, 0));
         let many = vec![filters[0]; MAX_RULES + 1];
-        assert!(selection(&many).unwrap_err().contains("at most"));
+        let err = selection(&many).unwrap_err();
+        assert_eq!(err.entries, MAX_RULES + 1);
+        assert!(err.to_string().starts_with("--filter: "), "{err}");
+        assert!(err.to_string().contains("at most"), "{err}");
     }
 }

@@ -352,7 +352,7 @@ fn test_missing_interface(c: &Config) -> TestResult {
         .map_err(|e| e.to_string())?;
     let err = String::from_utf8_lossy(&out.stderr);
     let want = "error: CAN interface `nosuchcan0` not found";
-    if out.status.code() != Some(2) || !err.contains(want) {
+    if out.status.code() != Some(1) || !err.contains(want) {
         return Err(format!("exit {:?}, stderr: {err}", out.status.code()));
     }
     if dir.exists() {
@@ -367,7 +367,7 @@ fn test_missing_interface(c: &Config) -> TestResult {
         .map_err(|e| e.to_string())?;
     let _ = sh("ip", &["link", "del", "vcandown0"]);
     let err2 = String::from_utf8_lossy(&out.stderr);
-    if out.status.code() != Some(2) || !err2.contains("`vcandown0` is down") {
+    if out.status.code() != Some(1) || !err2.contains("`vcandown0` is down") {
         return Err(format!(
             "down interface: exit {:?}, stderr: {err2}",
             out.status.code()
@@ -380,14 +380,14 @@ fn test_missing_interface(c: &Config) -> TestResult {
         .output()
         .map_err(|e| e.to_string())?;
     let err3 = String::from_utf8_lossy(&out.stderr);
-    if out.status.code() != Some(2) || !err3.contains(want) {
+    if out.status.code() != Some(1) || !err3.contains(want) {
         return Err(format!(
             "replay: exit {:?}, stderr: {err3}",
             out.status.code()
         ));
     }
     Ok(format!(
-        "exit 2, `{}`",
+        "exit 1, `{}`",
         err.lines().next().unwrap_or("").trim()
     ))
 }
@@ -856,11 +856,22 @@ fn main() -> ExitCode {
         std::env::args().nth(1).as_deref(),
         Some("capture" | "replay" | "--help")
     ) {
-        use clap::Parser;
-        return match MultiCall::parse() {
-            MultiCall::Capture(a) => mb_capture::run_capture(a),
+        use clap::{CommandFactory, Parser};
+        // As `mb-host`'s main: usage errors from clap (exit 2), errors printed with their
+        // source chain, the exit status from mb-host's one table.
+        let result = match MultiCall::parse() {
+            MultiCall::Capture(a) => match a.check() {
+                Ok(()) => mb_capture::run_capture(a),
+                Err(e) => MultiCall::command()
+                    .error(clap::error::ErrorKind::ValueValidation, e)
+                    .exit(),
+            },
             MultiCall::Replay(a) => mb_capture::run_replay(a),
         };
+        if let Err(e) = &result {
+            eprintln!("error: {}", mb_rides::ErrorChain(e));
+        }
+        return mb_rides::ExitStatus::of(&result).into();
     }
     let mut c = match parse_args() {
         Ok(c) => c,

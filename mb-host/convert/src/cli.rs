@@ -1,16 +1,17 @@
-//! The `convert`, `inspect` and `export` subcommands (arguments and exit statuses); `mb-host`'s
-//! main only dispatches here.
+//! The `convert`, `inspect` and `export` subcommands (arguments and entry points); `mb-host`'s
+//! main dispatches here, prints the returned error and picks the exit status.
 //!
-//! Exit statuses (all three commands): 0 = done; 2 = done, but input data was lost (bad blocks,
-//! truncation, gaps, dropped records, bad candump lines: each reported on stderr with file and
-//! byte offset); 1 = hard failure (an input missing or not a log, output not writable).
+//! Each command returns [`Outcome::DataLost`] when it completed but input data was lost (bad
+//! blocks, truncation, gaps, dropped records, bad candump lines: each reported on stderr with
+//! file and byte offset), and a [`ConvertError`] when it failed (an input missing or not a log,
+//! the output not writable).
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use clap::Args;
+use mb_rides::Outcome;
 
-use crate::convert::{ConvertOptions, EXIT_DATA_LOSS, EXIT_FAILURE};
+use crate::convert::{ConvertError, ConvertOptions};
 
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
@@ -63,7 +64,7 @@ fn print_issue(issue: &mb_rides::Issue) {
     eprintln!("warning: {issue}");
 }
 
-pub fn run_convert(args: ConvertArgs) -> ExitCode {
+pub fn run_convert(args: ConvertArgs) -> Result<Outcome, ConvertError> {
     let options = ConvertOptions {
         per_session: args.per_session,
         progress: !args.quiet,
@@ -71,78 +72,45 @@ pub fn run_convert(args: ConvertArgs) -> ExitCode {
         compression_threads: args.zstd_threads,
         ..ConvertOptions::new(args.output)
     };
-    match crate::convert(&args.inputs, &options, &mut print_issue) {
-        Ok(summary) => {
-            let lost = summary.data_loss();
-            let outputs: Vec<String> = summary
-                .outputs
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect();
-            eprintln!(
-                "{} session(s), {} records -> {} messages on {} topics: {}{}",
-                summary.sessions,
-                summary.records,
-                summary.messages,
-                summary.messages_per_topic.len(),
-                outputs.join(", "),
-                if lost {
-                    format!(" (data lost: {} issue(s), see above)", summary.issues.len())
-                } else {
-                    String::new()
-                }
-            );
-            ExitCode::from(summary.exit_code())
+    let summary = crate::convert(&args.inputs, &options, &mut print_issue)?;
+    let outcome = summary.outcome();
+    let outputs: Vec<String> = summary
+        .outputs
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    eprintln!(
+        "{} session(s), {} records -> {} messages on {} topics: {}{}",
+        summary.sessions,
+        summary.records,
+        summary.messages,
+        summary.messages_per_topic.len(),
+        outputs.join(", "),
+        if outcome.data_lost() {
+            format!(" (data lost: {} issue(s), see above)", summary.issues.len())
+        } else {
+            String::new()
         }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(EXIT_FAILURE)
-        }
-    }
+    );
+    Ok(outcome)
 }
 
-pub fn run_inspect(args: InspectArgs) -> ExitCode {
-    match crate::inspect(&args.inputs) {
-        Ok(report) => {
-            if args.json {
-                match serde_json::to_string_pretty(&report) {
-                    Ok(text) => println!("{text}"),
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        return ExitCode::from(EXIT_FAILURE);
-                    }
-                }
-            } else {
-                print!("{}", crate::render_text(&report));
-            }
-            if report.data_loss() {
-                ExitCode::from(EXIT_DATA_LOSS)
-            } else {
-                ExitCode::SUCCESS
-            }
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(EXIT_FAILURE)
-        }
+pub fn run_inspect(args: InspectArgs) -> Result<Outcome, ConvertError> {
+    let report = crate::inspect(&args.inputs)?;
+    if args.json {
+        let text = serde_json::to_string_pretty(&report).map_err(ConvertError::Json)?;
+        println!("{text}");
+    } else {
+        print!("{}", crate::render_text(&report));
     }
+    Ok(report.outcome())
 }
 
-pub fn run_export(args: ExportArgs) -> ExitCode {
-    if !args.candump {
-        eprintln!("error: choose an export format (--candump)");
-        return ExitCode::from(EXIT_FAILURE);
+pub fn run_export(args: ExportArgs) -> Result<Outcome, ConvertError> {
+    // `--candump` is required by clap: it is the only format.
+    let summary = crate::export_candump(&args.inputs, &args.output, &mut print_issue)?;
+    if args.output.as_os_str() != "-" {
+        eprintln!("{} CAN frames -> {}", summary.frames, args.output.display());
     }
-    match crate::export_candump(&args.inputs, &args.output, &mut print_issue) {
-        Ok(summary) => {
-            if args.output.as_os_str() != "-" {
-                eprintln!("{} CAN frames -> {}", summary.frames, args.output.display());
-            }
-            ExitCode::from(summary.exit_code())
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(EXIT_FAILURE)
-        }
-    }
+    Ok(summary.outcome())
 }

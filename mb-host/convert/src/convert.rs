@@ -16,7 +16,9 @@ use mb_rides::decode::{self, DBC_TEXT};
 use mb_rides::reorder::{Merge, Timestamped};
 use mb_rides::semantic::{Extractor, Sample};
 use mb_rides::session::SessionRecords;
-use mb_rides::{discover, DiscoverError, Issue, Record, Rides, Session, SessionKey, Timed};
+use mb_rides::{
+    discover, DiscoverError, Issue, Outcome, Record, Rides, Session, SessionKey, Timed,
+};
 
 use crate::topics;
 
@@ -41,15 +43,6 @@ fn compression_worker(threads: Option<u32>) -> bool {
         None => std::thread::available_parallelism().is_ok_and(|n| n.get() > 1),
     }
 }
-
-/// Exit status: everything converted.
-pub const EXIT_OK: u8 = 0;
-/// Exit status: hard failure, nothing (or nothing trustworthy) written: bad arguments,
-/// unreadable input, an input that is not a log, an unwritable output.
-pub const EXIT_FAILURE: u8 = 1;
-/// Exit status: converted, but input data was lost (bad blocks, truncation, gaps, dropped
-/// records, unparsable candump lines): the output holds everything that was intact.
-pub const EXIT_DATA_LOSS: u8 = 2;
 
 #[derive(Debug, Clone)]
 pub struct ConvertOptions {
@@ -103,47 +96,37 @@ impl ConvertSummary {
         self.issues.iter().any(|i| i.kind.is_data_loss())
     }
 
-    /// [`EXIT_OK`] or [`EXIT_DATA_LOSS`].
-    pub fn exit_code(&self) -> u8 {
-        if self.data_loss() {
-            EXIT_DATA_LOSS
-        } else {
-            EXIT_OK
-        }
+    /// [`Outcome::DataLost`] when input data was lost (the output holds everything that was
+    /// intact), else [`Outcome::Complete`].
+    pub fn outcome(&self) -> Outcome {
+        Outcome::from_issues(&self.issues)
     }
 }
 
-#[derive(Debug)]
+/// Why `convert`, `inspect` or `export` failed: nothing (or nothing trustworthy) was written.
+/// Every variant names the input or output file; the underlying error is the `source()`.
+#[derive(Debug, thiserror::Error)]
 pub enum ConvertError {
-    Discover(DiscoverError),
+    /// An input is missing, unreadable or not a log.
+    #[error(transparent)]
+    Discover(#[from] DiscoverError),
+    /// The output could not be created or written.
+    #[error("writing {}", path.display())]
     Output {
         path: PathBuf,
+        #[source]
         error: io::Error,
     },
+    /// The MCAP writer failed.
+    #[error("{}: writing MCAP", path.display())]
     Mcap {
         path: PathBuf,
+        #[source]
         error: mcap::McapError,
     },
-}
-
-impl std::fmt::Display for ConvertError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            ConvertError::Discover(e) => write!(f, "{e}"),
-            ConvertError::Output { path, error } => write!(f, "{}: {error}", path.display()),
-            ConvertError::Mcap { path, error } => {
-                write!(f, "{}: writing MCAP: {error}", path.display())
-            }
-        }
-    }
-}
-
-impl std::error::Error for ConvertError {}
-
-impl From<DiscoverError> for ConvertError {
-    fn from(e: DiscoverError) -> Self {
-        ConvertError::Discover(e)
-    }
+    /// The inspect report could not be encoded as JSON.
+    #[error("encoding the inspect report as JSON")]
+    Json(#[source] serde_json::Error),
 }
 
 /// Converts the inputs. `on_issue` sees every problem as it is found (the CLI prints them).

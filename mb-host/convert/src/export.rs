@@ -6,7 +6,7 @@ use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
 use mb_rides::reorder::Merge;
-use mb_rides::{discover, Issue, Record, Rides};
+use mb_rides::{discover, Issue, Outcome, Record, Rides};
 
 use crate::convert::ConvertError;
 
@@ -17,12 +17,9 @@ pub struct ExportSummary {
 }
 
 impl ExportSummary {
-    pub fn exit_code(&self) -> u8 {
-        if self.issues.iter().any(|i| i.kind.is_data_loss()) {
-            crate::convert::EXIT_DATA_LOSS
-        } else {
-            crate::convert::EXIT_OK
-        }
+    /// [`Outcome::DataLost`] when input data was lost, else [`Outcome::Complete`].
+    pub fn outcome(&self) -> Outcome {
+        Outcome::from_issues(&self.issues)
     }
 }
 

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use mb_rides::{discover, Issue, IssueKind, Record, Rides, Session, SessionKey};
+use mb_rides::{discover, Issue, IssueKind, Outcome, Record, Rides, Session, SessionKey};
 
 use crate::convert::ConvertError;
 
@@ -28,6 +28,15 @@ impl InspectReport {
             .iter()
             .flat_map(|s| &s.issues)
             .any(|i| i.data_loss)
+    }
+
+    /// [`Outcome::DataLost`] when a session lost data, else [`Outcome::Complete`].
+    pub fn outcome(&self) -> Outcome {
+        if self.data_loss() {
+            Outcome::DataLost
+        } else {
+            Outcome::Complete
+        }
     }
 }
 
@@ -245,7 +254,8 @@ fn inspect_session(session: &Session) -> SessionReport {
     }
 }
 
-fn calibration_map(c: &mb_rides::mb_log::Calibration) -> BTreeMap<&'static str, String> {
+/// The calibration's fields as text (the inspect report's and the MCAP `calibration` metadata).
+pub(crate) fn calibration_map(c: &mb_rides::mb_log::Calibration) -> BTreeMap<&'static str, String> {
     let mut m = BTreeMap::new();
     m.insert(
         "injector_flow_ug_per_s",

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use base64::Engine as _;
-use mb_convert::{convert, ConvertOptions, EXIT_DATA_LOSS, EXIT_OK};
-use mb_rides::{discover, Record};
+use mb_convert::{convert, ConvertOptions};
+use mb_rides::{discover, Outcome, Record};
 use mb_test_support::synth::{write_session, SynthOptions, Written};
 use serde_json::Value;
 use tempfile::TempDir;
@@ -142,7 +142,7 @@ fn synthetic_ride_round_trips_through_mcap() {
     );
     let (out, logs) = (dir.path().join("ride.mcap"), dir.path().join("logs"));
     let summary = convert(&[&logs], &quiet(&out), &mut |i| panic!("{i}")).unwrap();
-    assert_eq!(summary.exit_code(), EXIT_OK);
+    assert_eq!(summary.outcome(), Outcome::Complete);
     assert!(written.files.len() > 2);
 
     let msgs = read_mcap(&out);
@@ -266,7 +266,7 @@ fn python_mcap_reader_and_jsonschema_accept_every_message() {
     std::fs::write(file, &bytes).unwrap();
     let out = dir.path().join("ride.mcap");
     let summary = convert(&[dir.path().join("logs")], &quiet(&out), &mut |_| {}).unwrap();
-    assert_eq!(summary.exit_code(), EXIT_DATA_LOSS);
+    assert_eq!(summary.outcome(), Outcome::DataLost);
     let Some(report) = oracle("mcap", &out) else {
         return;
     };
@@ -315,7 +315,7 @@ fn candump_captures_convert_and_python_reads_them() {
         let dir = tmpdir(&format!("candump-{name}"));
         let out = dir.path().join("capture.mcap");
         let summary = convert(&[&src], &quiet(&out), &mut |i| panic!("{i}")).unwrap();
-        assert_eq!(summary.exit_code(), EXIT_OK);
+        assert_eq!(summary.outcome(), Outcome::Complete);
         let counts = topic_counts(&read_mcap(&out));
         assert_eq!(counts.get("/can/raw").copied(), Some(lines), "{name}");
         if let Some(report) = oracle("mcap", &out) {
@@ -338,7 +338,7 @@ fn candump_export_round_trips_the_real_captures() {
         let dir = tmpdir(&format!("export-{name}"));
         let out = dir.path().join("export.log");
         let summary = mb_convert::export_candump(&[&src], &out, &mut |i| panic!("{i}")).unwrap();
-        assert_eq!(summary.exit_code(), EXIT_OK);
+        assert_eq!(summary.outcome(), Outcome::Complete);
         // candump -L text in, the same text out (the captures are in time order).
         let original = std::fs::read_to_string(&src).unwrap();
         let exported = std::fs::read_to_string(&out).unwrap();
@@ -420,7 +420,7 @@ fn damaged_inputs_convert_what_is_intact() {
         let out = dir.path().join("ride.mcap");
         let mut reported = Vec::new();
         let summary = convert(&[file], &quiet(&out), &mut |i| reported.push(i.clone())).unwrap();
-        assert_eq!(summary.exit_code(), EXIT_DATA_LOSS, "{name}");
+        assert_eq!(summary.outcome(), Outcome::DataLost, "{name}");
         assert!(!reported.is_empty(), "{name}");
         for issue in &reported {
             assert!(issue.file.ends_with(".MBL"), "{name}: {issue}");
@@ -642,7 +642,7 @@ fn every_sample_log_converts_and_validates() {
         let name = ride.file_name().unwrap().to_string_lossy().into_owned();
         let out = dir.path().join(format!("{name}.mcap"));
         let summary = convert(&[&ride], &quiet(&out), &mut |i| panic!("{name}: {i}")).unwrap();
-        assert_eq!(summary.exit_code(), EXIT_OK, "{name}");
+        assert_eq!(summary.outcome(), Outcome::Complete, "{name}");
 
         // Independent record counts: mb-log's decoder over every .MBL file of the ride.
         let mut expected: BTreeMap<&str, u64> = BTreeMap::new();

@@ -10,6 +10,11 @@ struct Cli {
     command: mb_report::Command,
 }
 
+/// As `mb-host`'s main: the error with its source chain, the exit status from the one table.
 fn main() -> std::process::ExitCode {
-    mb_report::run(Cli::parse().command)
+    let result = mb_report::run(Cli::parse().command);
+    if let Err(e) = &result {
+        eprintln!("error: {}", mb_rides::ErrorChain(e));
+    }
+    mb_rides::ExitStatus::of(&result).into()
 }

@@ -14,7 +14,6 @@
 use mb_rides::calibration::Calibration;
 use mb_rides::fuel::FuelModel;
 use mb_rides::semantic::{Level, Sample};
-use serde::Serialize;
 
 use crate::stats::Running;
 
@@ -27,40 +26,9 @@ pub const SPEED_BAND_EDGES_KMH: [f64; 9] = [2.0, 10.0, 15.0, 20.0, 25.0, 30.0, 3
 /// Upper edges of the gradient bins, % (uphill positive); a last bin takes everything above.
 pub const GRADIENT_EDGES_PERCENT: [f64; 6] = [-6.0, -3.0, -1.0, 1.0, 3.0, 6.0];
 
-/// Driving mode as the MECU reports it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Mode {
-    /// Original restriction (ignition retard, TSS passed through).
-    Original,
-    /// Velocity control.
-    Vc,
-}
-
-impl Mode {
-    fn from_label(label: &str) -> Option<Mode> {
-        match label {
-            "Original" => Some(Mode::Original),
-            "VelocityControl" => Some(Mode::Vc),
-            _ => None,
-        }
-    }
-
-    /// Short name used in tables.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Original => "original",
-            Mode::Vc => "vc",
-        }
-    }
-
-    fn index(self) -> usize {
-        match self {
-            Mode::Original => 0,
-            Mode::Vc => 1,
-        }
-    }
-}
+/// Driving mode as the MECU reports it: the one host-side driving-mode type, shared with the
+/// simulator (`MECU_State.DrivingMode` labels convert with [`Mode::from_dbc_label`]).
+pub use mb_rides::Mode;
 
 /// Time, distance and fuel in one bin.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -184,6 +152,9 @@ pub struct RideAccumulator {
     pub issue_count: u64,
     /// See `issue_count`.
     pub issue_texts: Vec<String>,
+    /// Load issues that lost data (bad blocks, truncation, gaps, ...): the report covers only
+    /// what was intact, and `mb-host` exits with its data-lost status.
+    pub data_loss_issues: u64,
 }
 
 /// Feeds samples of one ride into a [`RideAccumulator`].
@@ -279,7 +250,7 @@ impl RideAnalyzer {
                 }
             }
             Sample::EcuState(s) => {
-                if let Some(m) = Mode::from_label(s.mode) {
+                if let Some(m) = Mode::from_dbc_label(s.mode) {
                     self.mode = Some(m);
                 }
             }
@@ -303,6 +274,9 @@ impl RideAnalyzer {
             }
             Sample::Event(e) if e.level >= Level::Warning => {
                 self.acc.issue_count += 1;
+                if e.is_data_loss() {
+                    self.acc.data_loss_issues += 1;
+                }
                 if self.acc.issue_texts.len() < 5 {
                     let file = e
                         .file

@@ -9,6 +9,7 @@ pub mod analysis;
 pub mod cli;
 pub mod compare;
 pub mod eco;
+pub mod error;
 pub mod lifecycle;
 pub mod plots;
 pub mod report;
@@ -18,3 +19,4 @@ pub mod tables;
 pub use cli::{
     run, run_compare, run_lifecycle, run_report, Command, CompareArgs, LifecycleArgs, ReportArgs,
 };
+pub use error::Error;

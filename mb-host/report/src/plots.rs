@@ -7,7 +7,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use anyhow::{anyhow, Result};
+use crate::error::{Error, Result};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -44,8 +44,8 @@ fn mode_color(m: Option<Mode>) -> RGBColor {
     }
 }
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("plot: {e:?}")
+fn err<E: std::fmt::Debug>(e: E) -> Error {
+    Error::Plot(format!("{e:?}"))
 }
 
 /// Min/max decimation into at most `buckets` time buckets: keeps the envelope of dense series.
@@ -259,7 +259,7 @@ macro_rules! render_both {
             $body
             $root.present().map_err(err)?;
         }
-        Ok::<Vec<PathBuf>, anyhow::Error>(vec![svg, png])
+        Ok::<Vec<PathBuf>, Error>(vec![svg, png])
     }};
 }
 

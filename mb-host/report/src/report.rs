@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use crate::error::{Error, Result};
 use mb_rides::calibration::Calibration;
 use mb_rides::fuel::FuelModel;
 use serde::Serialize;
@@ -51,7 +51,7 @@ pub fn analyze_inputs(
     inputs: &[PathBuf],
     settings: &AnalysisSettings,
 ) -> Result<Vec<AnalyzedRide>> {
-    let rides = mb_rides::discover(inputs).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let rides = mb_rides::discover(inputs)?;
     let mut out = Vec::with_capacity(rides.sessions.len());
     for session in &rides.sessions {
         let name = session.name();
@@ -62,7 +62,11 @@ pub fn analyze_inputs(
                 (None, Some(h)) => (
                     Calibration::default()
                         .with_log_header(&h.calibration)
-                        .with_context(|| format!("ride {name} ({file})"))?,
+                        .map_err(|source| Error::Ride {
+                            name: name.clone(),
+                            file: file.clone(),
+                            source: Box::new(source),
+                        })?,
                     "defaults + log header",
                 ),
                 (None, None) => (Calibration::default(), "defaults"),
@@ -90,7 +94,7 @@ pub fn analyze_inputs(
         });
     }
     if out.is_empty() {
-        bail!("no rides found in the inputs");
+        return Err(Error::NoRides);
     }
     Ok(out)
 }

@@ -7,7 +7,7 @@
 use std::fs::File;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use crate::error::{Error, Result};
 use polars::prelude::*;
 
 use crate::analysis::{bin_index, bin_labels, Mode, SPEED_BAND_EDGES_KMH};
@@ -192,11 +192,21 @@ pub fn rides_frame(summaries: &[RideSummary]) -> Result<DataFrame> {
 
 /// Writes a frame as CSV.
 pub fn write_csv(df: &mut DataFrame, path: &Path) -> Result<()> {
-    let mut file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut file = create(path)?;
     CsvWriter::new(&mut file)
         .include_header(true)
         .finish(df)
-        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+        .map_err(|source| Error::Table {
+            path: Some(path.to_path_buf()),
+            source,
+        })
+}
+
+fn create(path: &Path) -> Result<File> {
+    File::create(path).map_err(|source| Error::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Writes a frame as CSV to any writer (stdout for `--csv`).
@@ -207,10 +217,13 @@ pub fn write_csv_to(df: &mut DataFrame, out: &mut impl std::io::Write) -> Result
 
 /// Writes a frame as Parquet (zstd).
 pub fn write_parquet(df: &mut DataFrame, path: &Path) -> Result<()> {
-    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let file = create(path)?;
     ParquetWriter::new(file)
         .finish(df)
-        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+        .map_err(|source| Error::Table {
+            path: Some(path.to_path_buf()),
+            source,
+        })?;
     Ok(())
 }
 

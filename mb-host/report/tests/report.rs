@@ -102,13 +102,16 @@ fn bad_calibration_names_the_key() {
         "{msg}"
     );
 
+    // `--co2` takes a preset or a positive number of g/l; anything else is a usage error.
+    let err = "lots".parse::<cli::Co2>().unwrap_err().to_string();
+    assert!(err.contains("eu-e5") && err.contains("g/l"), "{err}");
+    assert!("-3".parse::<cli::Co2>().is_err());
+    assert_eq!(
+        "2300".parse::<cli::Co2>(),
+        Ok(cli::Co2::GramsPerLitre(2300.0))
+    );
     let common = CommonArgs {
-        co2: Some("lots".into()),
-        ..Default::default()
-    };
-    assert!(format!("{:#}", cli::settings(&common, false).unwrap_err()).contains("--co2"));
-    let common = CommonArgs {
-        co2: Some("epa".into()),
+        co2: Some("epa".parse().unwrap()),
         ..Default::default()
     };
     assert_eq!(

@@ -9,7 +9,6 @@
 //! Sources of the defaults are written next to each key in [`default_toml`]; the report's
 //! README repeats them.
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -89,16 +88,22 @@ pub struct ReportThresholds {
     pub distance_disagreement_percent: f64,
 }
 
-/// Common CO2-per-litre figures for petrol. The paper's figure is the default.
+/// Common CO2-per-litre figures for petrol. The paper's figure is the default. With the `clap`
+/// feature this is a `clap::ValueEnum` named as [`Co2Preset::name`] (`mb-host report --co2`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Co2Preset {
     /// 2280 g/l, the paper's figure (its reference "G_CO2").
+    #[cfg_attr(feature = "clap", value(name = "paper"))]
     Paper,
     /// 2348 g/l: US EPA, 8,887 g CO2 per US gallon of pure gasoline (EPA-420-F-18-008).
+    #[cfg_attr(feature = "clap", value(name = "epa"))]
     Epa,
     /// About 2310 g/l: EU E5 petrol by carbon balance (5 % ethanol; biogenic part counted).
+    #[cfg_attr(feature = "clap", value(name = "eu-e5"))]
     EuE5,
     /// About 2260 g/l: EU E10 petrol by carbon balance.
+    #[cfg_attr(feature = "clap", value(name = "e10"))]
     E10,
 }
 
@@ -139,9 +144,10 @@ impl Co2Preset {
 
 /// What went wrong with a calibration file. Every variant names the file and, where it applies,
 /// the key.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum CalibrationError {
     /// The file could not be read.
+    #[error("reading calibration file {}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -149,6 +155,7 @@ pub enum CalibrationError {
         source: std::io::Error,
     },
     /// The TOML is malformed, a key is missing, unknown, or of the wrong type.
+    #[error("calibration {origin}: key `{key}`: {message}")]
     Parse {
         /// The file (or `<default>` / `<string>`).
         origin: String,
@@ -158,6 +165,7 @@ pub enum CalibrationError {
         message: String,
     },
     /// A key has a value outside its physical range.
+    #[error("calibration {origin}: key `{key}`: {message}")]
     Invalid {
         /// The file (or `<default>` / `<string>`).
         origin: String,
@@ -176,39 +184,6 @@ impl CalibrationError {
             CalibrationError::Parse { key, .. } | CalibrationError::Invalid { key, .. } => {
                 Some(key)
             }
-        }
-    }
-}
-
-impl fmt::Display for CalibrationError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CalibrationError::Io { path, source } => {
-                write!(f, "calibration file {}: {source}", path.display())
-            }
-            CalibrationError::Parse {
-                origin,
-                key,
-                message,
-            } => {
-                write!(f, "calibration {origin}: key `{key}`: {message}")
-            }
-            CalibrationError::Invalid {
-                origin,
-                key,
-                message,
-            } => {
-                write!(f, "calibration {origin}: key `{key}`: {message}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for CalibrationError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            CalibrationError::Io { source, .. } => Some(source),
-            _ => None,
         }
     }
 }
@@ -651,6 +626,19 @@ mod tests {
     fn missing_file_names_the_path() {
         let err = Calibration::from_file(Path::new("/nonexistent/cal.toml")).unwrap_err();
         assert!(err.to_string().contains("/nonexistent/cal.toml"));
+        // The OS error is the source, not repeated in the message.
+        let source = std::error::Error::source(&err).expect("the io error is the source");
+        assert!(source.downcast_ref::<std::io::Error>().is_some());
+        assert!(!err.to_string().contains(&source.to_string()), "{err}");
+    }
+
+    #[test]
+    fn co2_preset_command_line_names_are_its_names() {
+        use clap::ValueEnum;
+        for p in Co2Preset::ALL {
+            assert_eq!(Co2Preset::from_str(p.name(), false), Ok(p));
+        }
+        assert!(Co2Preset::from_str("diesel", false).is_err());
     }
 
     #[test]

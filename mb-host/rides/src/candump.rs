@@ -39,23 +39,14 @@ pub struct CandumpRecord {
 }
 
 /// Why a line did not parse.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("line {line} (byte {offset}): {reason}")]
 pub struct CandumpError {
     /// 1-based line number.
     pub line: u64,
     /// Byte offset of the line's start in the file.
     pub offset: u64,
     pub reason: &'static str,
-}
-
-impl std::fmt::Display for CandumpError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "line {} (byte {}): {}",
-            self.line, self.offset, self.reason
-        )
-    }
 }
 
 /// True if `head` (the first bytes of a file) looks like a candump log: the first non-empty line

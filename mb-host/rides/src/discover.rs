@@ -2,7 +2,6 @@
 //! (never by name): box-log block magic, candump text, MBR with a FAT partition.
 
 use std::collections::BTreeMap;
-use std::fmt;
 use std::fs;
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};
@@ -55,35 +54,31 @@ impl Rides {
     }
 }
 
-/// Why discovery failed as a whole.
-#[derive(Debug)]
+/// Why discovery failed as a whole. Every variant names the input.
+#[derive(Debug, thiserror::Error)]
 pub enum DiscoverError {
     /// An input path could not be read.
-    Io { path: PathBuf, error: io::Error },
+    #[error("reading {}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        error: io::Error,
+    },
     /// A file named on the command line is not a log, candump file or card image.
+    #[error(
+        "{}: not a measurement-box log, candump log or SD-card image ({what})",
+        path.display()
+    )]
     NotALog { path: PathBuf, what: String },
     /// Nothing loadable in the inputs.
+    #[error("no logs found in {}", list_paths(inputs))]
     NothingFound { inputs: Vec<PathBuf> },
 }
 
-impl fmt::Display for DiscoverError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            DiscoverError::Io { path, error } => write!(f, "{}: {error}", path.display()),
-            DiscoverError::NotALog { path, what } => write!(
-                f,
-                "{}: not a measurement-box log, candump log or SD-card image ({what})",
-                path.display()
-            ),
-            DiscoverError::NothingFound { inputs } => {
-                let list: Vec<String> = inputs.iter().map(|p| p.display().to_string()).collect();
-                write!(f, "no logs found in {}", list.join(", "))
-            }
-        }
-    }
+fn list_paths(paths: &[PathBuf]) -> String {
+    let list: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    list.join(", ")
 }
-
-impl std::error::Error for DiscoverError {}
 
 /// Finds every log in the inputs and groups splits into sessions.
 ///

@@ -27,6 +27,7 @@
 //!   [`mb_log::CanFrame`]s convert into it (`From`) and classic ones back (`TryFrom`).
 //!   [`decode`] reads a host frame's id and payload as a DBC message (the bus codec's
 //!   `scooter_bus::Frame` is what the ECUs encode). [`Direction`] is the log codec's own type.
+//! - [`Mode`]: the driving mode; [`Outcome`]: complete, or completed with data lost.
 
 pub mod boxlog;
 pub mod calibration;
@@ -38,6 +39,8 @@ pub mod discover;
 pub mod frame;
 pub mod fuel;
 pub mod issue;
+pub mod mode;
+pub mod outcome;
 pub mod reorder;
 pub mod semantic;
 pub mod session;
@@ -46,6 +49,8 @@ pub use card::Location;
 pub use discover::{discover, DiscoverError, Rides};
 pub use frame::{Direction, HostFrame, Interface};
 pub use issue::{Issue, IssueKind};
+pub use mode::Mode;
+pub use outcome::{ErrorChain, ExitStatus, Outcome};
 pub use semantic::{Extractor, Sample};
 pub use session::{Record, Session, SessionKey, Split, SplitKind, Timed};
 

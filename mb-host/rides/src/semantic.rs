@@ -156,6 +156,14 @@ pub struct Event {
     pub file: Option<String>,
 }
 
+impl Event {
+    /// True for a load issue that lost data ([`crate::IssueKind::is_data_loss`]): only
+    /// [`issue_event`] gives an event a file, and it gives data loss the `Error` level.
+    pub fn is_data_loss(&self) -> bool {
+        self.file.is_some() && self.level >= Level::Error
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub enum Sample {
     Velocity(Velocity),
@@ -549,4 +557,38 @@ pub fn issue_event(issue: &Issue) -> Sample {
         message: issue.to_string(),
         file: Some(file),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::IssueKind;
+
+    #[test]
+    fn issue_events_are_data_loss_exactly_when_the_issue_is() {
+        use IssueKind::*;
+        for kind in [
+            BadBlock,
+            Truncated,
+            DroppedRecords,
+            Gap,
+            ClockStep,
+            LateRecord,
+            BadLine,
+            NotALog,
+            EmptyFile,
+            Duplicate,
+            ReadError,
+            ConfigError,
+        ] {
+            let Sample::Event(e) = issue_event(&Issue::new(kind, "a.mbl", "x")) else {
+                panic!("an issue is an event");
+            };
+            assert_eq!(e.is_data_loss(), kind.is_data_loss(), "{kind:?}");
+        }
+        let Sample::Event(card) = event(Level::Error, "card_error", "card".into()) else {
+            panic!("an event");
+        };
+        assert!(!card.is_data_loss(), "box events are not load issues");
+    }
 }

@@ -6,7 +6,7 @@ fn main() {
     let name = args.get(1).map_or("s1", String::as_str);
     let mode = args
         .get(2)
-        .and_then(|m| Mode::from_name(m))
+        .and_then(|m| <Mode as clap::ValueEnum>::from_str(m, false).ok())
         .unwrap_or(Mode::Vc);
     let every: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(25);
     let Some(s) = scenario::by_name(name, 1) else {

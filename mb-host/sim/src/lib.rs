@@ -12,6 +12,7 @@
 pub mod analysis;
 pub mod cli;
 pub mod engine_controller;
+pub mod error;
 pub mod nodes;
 pub mod output;
 pub mod params;
@@ -24,30 +25,7 @@ pub mod sensors;
 pub mod sim;
 pub mod vehicle;
 
-/// Driving mode of a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Mode {
-    /// Original restriction: grip drives the throttle, the EC sees the real TSS and retards.
-    Original,
-    /// Velocity control: grip is the set velocity, the EC sees the emulated TSS.
-    Vc,
-}
+/// Driving mode of a run: the one host-side driving-mode type, shared with the report.
+pub use mb_rides::Mode;
 
-impl Mode {
-    /// Name on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Original => "original",
-            Mode::Vc => "vc",
-        }
-    }
-
-    /// Parse a command-line name.
-    pub fn from_name(s: &str) -> Option<Mode> {
-        match s {
-            "original" | "orig" => Some(Mode::Original),
-            "vc" => Some(Mode::Vc),
-            _ => None,
-        }
-    }
-}
+pub use error::{MbConfigError, SimError};

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use mb_firmware::recorder::SplitPolicy;
 use mb_log::{FileHeader, FirmwareVersion};
 
+use crate::error::SimError;
 use crate::params::SimParams;
 use crate::recorder::CardRecorder;
 use crate::scenario;
@@ -102,22 +103,25 @@ pub fn header_template() -> FileHeader {
 }
 
 /// Build the run configuration of a request.
-pub fn config_for(req: &SimulateRequest) -> Result<SimConfig, String> {
-    let s = scenario::by_name(&req.scenario, req.seed).ok_or_else(|| {
-        format!(
-            "unknown scenario `{}` (known: {})",
-            req.scenario,
-            scenario::NAMES.join(", ")
-        )
-    })?;
+pub fn config_for(req: &SimulateRequest) -> Result<SimConfig, SimError> {
+    let s =
+        scenario::by_name(&req.scenario, req.seed).ok_or_else(|| SimError::UnknownScenario {
+            name: req.scenario.clone(),
+        })?;
     let mut cfg = SimConfig::new(s, req.mode, req.seed);
     if let Some(path) = &req.params {
         cfg.params = SimParams::from_file(path)?;
     }
     if let Some(path) = &req.mb_config {
-        let text = fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = fs::read_to_string(path).map_err(|source| SimError::Read {
+            path: path.clone(),
+            source,
+        })?;
         cfg.set_mb_config(&text)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(|source| SimError::MbConfig {
+                origin: path.display().to_string(),
+                source,
+            })?;
     }
     if req.pi_sim {
         cfg.pi_set = vc_ecu::params::PiParamSet::Sim;
@@ -128,7 +132,7 @@ pub fn config_for(req: &SimulateRequest) -> Result<SimConfig, String> {
 
 /// Run `cfg` and write its recording below `out_dir` (session `cfg.session`). Returns the run
 /// and files.
-pub fn run_to_dir(cfg: &SimConfig, out_dir: &Path) -> Result<(RunOutput, Vec<PathBuf>), String> {
+pub fn run_to_dir(cfg: &SimConfig, out_dir: &Path) -> Result<(RunOutput, Vec<PathBuf>), SimError> {
     let mbc = cfg.mb_config();
     let split = SplitPolicy {
         max_bytes: mbc.split_bytes,
@@ -147,15 +151,22 @@ pub fn run_to_dir(cfg: &SimConfig, out_dir: &Path) -> Result<(RunOutput, Vec<Pat
     );
     let out = run(cfg, &mut rec);
     if rec.dropped() > 0 {
-        return Err(format!("recorder dropped {} records", rec.dropped()));
+        return Err(SimError::RecorderDropped {
+            dir: out_dir.to_path_buf(),
+            count: rec.dropped(),
+        });
     }
     let end_us = (out.summary.duration_s * 1e6) as u64;
-    let files = rec.finish(end_us).map_err(|e| e.to_string())?;
+    // The recorder's I/O errors name the file they are about.
+    let files = rec.finish(end_us).map_err(|source| SimError::Write {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
     Ok((out, files))
 }
 
 /// Write a controller trace as CSV.
-pub fn write_trace(path: &Path, trace: &[TraceEvent]) -> Result<(), String> {
+pub fn write_trace(path: &Path, trace: &[TraceEvent]) -> Result<(), SimError> {
     let mut text = String::with_capacity(trace.len() * 32);
     text.push_str(TraceEvent::CSV_HEADER);
     text.push('\n');
@@ -164,9 +175,15 @@ pub fn write_trace(path: &Path, trace: &[TraceEvent]) -> Result<(), String> {
         text.push('\n');
     }
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        fs::create_dir_all(dir).map_err(|source| SimError::Write {
+            path: dir.to_path_buf(),
+            source,
+        })?;
     }
-    fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+    fs::write(path, text).map_err(|source| SimError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// One line per run for the terminal.
@@ -195,7 +212,7 @@ pub fn summary_line(name: &str, mode: Mode, out: &RunOutput) -> String {
 }
 
 /// The `simulate` command. Scenario `all` writes the sample-log set into `out_dir`.
-pub fn simulate(req: &SimulateRequest) -> Result<String, String> {
+pub fn simulate(req: &SimulateRequest) -> Result<String, SimError> {
     if req.scenario == "all" {
         return write_sample_logs(&req.out_dir);
     }
@@ -220,7 +237,7 @@ pub const SAMPLE_RIDE_SPACING_S: u64 = 2 * 3600;
 /// budget, recorded with [`LONG_RIDE_MB_CONFIG`] and only for its first
 /// [`SAMPLE_ROAD_CYCLE_RECORDED_M`] (the rider stops the recording there). Writes
 /// `<dir>/SUMMARY.txt` (full-ride and recorded-part totals) too.
-pub fn write_sample_logs(dir: &Path) -> Result<String, String> {
+pub fn write_sample_logs(dir: &Path) -> Result<String, SimError> {
     let mut summary =
         String::from("# mb-host simulate all: totals of each bundled ride (seed 1)\n");
     let mut session = 0;
@@ -231,15 +248,24 @@ pub fn write_sample_logs(dir: &Path) -> Result<String, String> {
             session += 1;
             let sub = dir.join(format!("{name}-{}", mode.name()));
             if sub.exists() {
-                fs::remove_dir_all(&sub).map_err(|e| format!("{}: {e}", sub.display()))?;
+                fs::remove_dir_all(&sub).map_err(|source| SimError::Write {
+                    path: sub.clone(),
+                    source,
+                })?;
             }
-            let s = scenario::by_name(name, SAMPLE_SEED)
-                .ok_or_else(|| format!("unknown scenario {name}"))?;
+            let s =
+                scenario::by_name(name, SAMPLE_SEED).ok_or_else(|| SimError::UnknownScenario {
+                    name: name.to_string(),
+                })?;
             let mut cfg = SimConfig::new(s, mode, SAMPLE_SEED);
             cfg.session = session;
             cfg.rtc_epoch_s += u64::from(session - 1) * SAMPLE_RIDE_SPACING_S;
             if name == "road-cycle" {
-                cfg.set_mb_config(LONG_RIDE_MB_CONFIG)?;
+                cfg.set_mb_config(LONG_RIDE_MB_CONFIG)
+                    .map_err(|source| SimError::MbConfig {
+                        origin: "built-in LONG_RIDE_MB_CONFIG".to_string(),
+                        source,
+                    })?;
                 cfg.recording_stop_at_m = Some(SAMPLE_ROAD_CYCLE_RECORDED_M);
             }
             let (out, _) = run_to_dir(&cfg, &sub)?;
@@ -247,8 +273,11 @@ pub fn write_sample_logs(dir: &Path) -> Result<String, String> {
         }
     }
     let path = dir.join("SUMMARY.txt");
-    let mut f = fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    f.write_all(summary.as_bytes())
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let write_err = |source| SimError::Write {
+        path: path.clone(),
+        source,
+    };
+    let mut f = fs::File::create(&path).map_err(write_err)?;
+    f.write_all(summary.as_bytes()).map_err(write_err)?;
     Ok(summary)
 }

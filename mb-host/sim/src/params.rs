@@ -10,6 +10,8 @@
 
 use serde::Deserialize;
 
+use crate::error::SimError;
+
 /// Standard gravity, m/s^2.
 pub const G: f64 = 9.81;
 
@@ -367,14 +369,21 @@ impl Default for IntegrationParams {
 }
 
 impl SimParams {
-    /// Parse a TOML override; missing keys keep their defaults.
-    pub fn from_toml(text: &str, origin: &str) -> Result<Self, String> {
-        toml::from_str(text).map_err(|e| format!("{origin}: {e}"))
+    /// Parse a TOML override; missing keys keep their defaults. `origin` names the text in
+    /// errors (the TOML error, with line, column and key, is the source).
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, SimError> {
+        toml::from_str(text).map_err(|e| SimError::Params {
+            origin: origin.to_string(),
+            source: Box::new(e),
+        })
     }
 
     /// Read a TOML override file.
-    pub fn from_file(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn from_file(path: &std::path::Path) -> Result<Self, SimError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
@@ -427,10 +436,14 @@ mod tests {
         assert_eq!(p.engine.beta, 0.15);
         assert_eq!(p.vehicle.head_wind_m_s, 3.0);
         assert_eq!(p.vehicle.mass_scooter_kg, 99.0);
-        let err = SimParams::from_toml("[engine]\nbetta = 1.0\n", "t.toml")
-            .err()
-            .unwrap_or_default();
-        assert!(err.contains("t.toml") && err.contains("betta"), "{err}");
+        let err =
+            SimParams::from_toml("[engine]\nbetta = 1.0\n", "t.toml").expect_err("unknown key");
+        assert_eq!(err.to_string(), "parameter file t.toml");
+        let cause = std::error::Error::source(&err).map(ToString::to_string);
+        assert!(
+            cause.as_deref().is_some_and(|c| c.contains("betta")),
+            "{cause:?}"
+        );
     }
 
     #[test]

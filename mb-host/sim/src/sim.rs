@@ -23,6 +23,7 @@ use vc_ecu::params::{
 use vc_ecu::wheel_speed::SpeedInput;
 
 use crate::engine_controller::EngineController;
+use crate::error::MbConfigError;
 use crate::nodes::{gauss, HmiInputs, HmiNode, MbNode, TpsNode, TvaNode};
 use crate::params::{SimParams, G};
 use crate::powertrain;
@@ -127,15 +128,8 @@ impl SimConfig {
     }
 
     /// Use a card config text; errors name the line and key.
-    pub fn set_mb_config(&mut self, text: &str) -> Result<(), String> {
-        let cfg = mb_firmware::config::parse(text.as_bytes()).map_err(|e| {
-            format!(
-                "MB config line {}: key `{}`: {:?}",
-                e.line,
-                e.key.as_str(),
-                e.kind
-            )
-        })?;
+    pub fn set_mb_config(&mut self, text: &str) -> Result<(), MbConfigError> {
+        let cfg = mb_firmware::config::parse(text.as_bytes()).map_err(MbConfigError::from)?;
         self.mb_config = cfg;
         self.mb_config_text = text.to_string();
         Ok(())
@@ -356,10 +350,7 @@ pub fn run(config: &SimConfig, sink: &mut dyn RecordSink) -> RunOutput {
         ),
     ];
 
-    let initial_mode = match config.mode {
-        Mode::Original => scooter_bus::enums::DrivingMode::Original,
-        Mode::Vc => scooter_bus::enums::DrivingMode::VelocityControl,
-    };
+    let initial_mode: scooter_bus::enums::DrivingMode = config.mode.into();
     let mut mecu = Mecu::new(MecuConfig {
         param_set: config.pi_set,
         initial_mode,
