@@ -162,41 +162,14 @@ pub fn convert_rides_tapped(
     };
     let progress = Progress::new(
         options.progress,
-        rides.sessions.iter().map(|s| s.size()).sum(),
+        rides.sessions.iter().map(Session::size).sum(),
     );
     let mut report = |issue: &Issue, summary: &mut ConvertSummary| {
         progress.suspend(|| on_issue(issue));
         summary.issues.push(issue.clone());
     };
-    if options.per_session {
-        std::fs::create_dir_all(&options.output).map_err(|error| ConvertError::Output {
-            path: options.output.clone(),
-            error,
-        })?;
-        let mut done_bytes = 0;
-        for session in &rides.sessions {
-            let path = options.output.join(session_file_name(session));
-            write_file(
-                &path,
-                std::slice::from_ref(session),
-                options,
-                &mut summary,
-                (&progress, done_bytes),
-                &mut report,
-                tap,
-            )?;
-            done_bytes += session.size();
-        }
-    } else {
-        write_file(
-            &options.output,
-            &rides.sessions,
-            options,
-            &mut summary,
-            (&progress, 0),
-            &mut report,
-            tap,
-        )?;
+    for file in output_files(rides, options)? {
+        write_file(&file, options, &mut summary, &progress, &mut report, tap)?;
     }
     progress.finish();
     Ok(summary)
@@ -234,6 +207,55 @@ pub struct Tapped<'a> {
     pub data: &'a [u8],
 }
 
+/// One MCAP file to write: its path, its sessions, and where its input starts in the
+/// progress bar's count of input bytes.
+struct OutputFile<'a> {
+    path: PathBuf,
+    sessions: &'a [Session],
+    progress_base: u64,
+}
+
+/// The files of a conversion: one for all sessions, or (`per_session`) one per session in the
+/// output directory, which is created.
+fn output_files<'a>(
+    rides: &'a Rides,
+    options: &ConvertOptions,
+) -> Result<Vec<OutputFile<'a>>, ConvertError> {
+    if !options.per_session {
+        return Ok(vec![OutputFile {
+            path: options.output.clone(),
+            sessions: &rides.sessions,
+            progress_base: 0,
+        }]);
+    }
+    std::fs::create_dir_all(&options.output).map_err(|error| ConvertError::Output {
+        path: options.output.clone(),
+        error,
+    })?;
+    let bases = running_starts(0, rides.sessions.iter().map(Session::size));
+    Ok(rides
+        .sessions
+        .iter()
+        .zip(bases)
+        .map(|(session, progress_base)| OutputFile {
+            path: options.output.join(session_file_name(session)),
+            sessions: std::slice::from_ref(session),
+            progress_base,
+        })
+        .collect())
+}
+
+/// Where each of consecutive pieces of the given sizes starts, counting from `start`.
+fn running_starts(start: u64, sizes: impl Iterator<Item = u64>) -> Vec<u64> {
+    sizes
+        .scan(start, |next, size| {
+            let at = *next;
+            *next += size;
+            Some(at)
+        })
+        .collect()
+}
+
 /// A record of session `session` (for merging sessions).
 struct Tagged {
     session: usize,
@@ -264,24 +286,44 @@ impl Iterator for TaggedRecords {
     }
 }
 
+/// MCAP writer failures on `path`, as [`ConvertError::Mcap`].
+fn mcap_error(path: &Path) -> impl Fn(io::Error) -> ConvertError + '_ {
+    move |error| ConvertError::Mcap {
+        path: path.to_path_buf(),
+        error: error.into(),
+    }
+}
+
+/// Writes one MCAP file: header records, then every record, then the driving-mode metadata.
 fn write_file(
-    path: &Path,
-    sessions: &[Session],
+    file: &OutputFile,
     options: &ConvertOptions,
     summary: &mut ConvertSummary,
-    (progress, progress_base): (&Progress, u64),
+    progress: &Progress,
     report: &mut dyn FnMut(&Issue, &mut ConvertSummary),
     tap: &mut dyn FnMut(&Tapped),
 ) -> Result<(), ConvertError> {
-    let mcap_err = |error| ConvertError::Mcap {
-        path: path.to_path_buf(),
-        error,
-    };
+    let mcap_err = mcap_error(&file.path);
+    let mut out = McapOut::new(open_mcap(&file.path, options)?, tap);
+    write_header(&mut out.writer, file.sessions).map_err(&mcap_err)?;
+    let modes = write_records(&mut out, file, progress, summary, report).map_err(&mcap_err)?;
+    write_mode_metadata(&mut out.writer, &modes).map_err(&mcap_err)?;
+    out.finish(summary).map_err(&mcap_err)?;
+    summary.input_bytes += file.sessions.iter().map(Session::size).sum::<u64>();
+    summary.outputs.push(file.path.clone());
+    Ok(())
+}
+
+/// Creates the file and starts an MCAP writer on it.
+fn open_mcap(
+    path: &Path,
+    options: &ConvertOptions,
+) -> Result<McapWriter<BufWriter<File>>, ConvertError> {
     let file = File::create(path).map_err(|error| ConvertError::Output {
         path: path.to_path_buf(),
         error,
     })?;
-    let writer = McapWriter::new(
+    McapWriter::new(
         BufWriter::with_capacity(1 << 20, file),
         "",
         concat!("mb-convert ", env!("CARGO_PKG_VERSION")),
@@ -289,27 +331,27 @@ fn write_file(
         zstd_level(options.compression_level),
         compression_worker(options.compression_threads),
     )
-    .map_err(|e| mcap_err(e.into()))?;
-    let mut out = McapOut::new(writer, tap);
+    .map_err(mcap_error(path))
+}
 
+/// What comes before the records: each session's metadata, the DBC, and each distinct config
+/// text of a session's splits, as attachments.
+fn write_header<W: io::Write>(writer: &mut McapWriter<W>, sessions: &[Session]) -> io::Result<()> {
     for (i, session) in sessions.iter().enumerate() {
-        write_session_metadata(&mut out.writer, i, sessions.len(), session)
-            .map_err(|e| mcap_err(e.into()))?;
+        write_session_metadata(writer, i, sessions.len(), session)?;
     }
     let first_time = sessions
         .iter()
         .filter_map(|s| s.start_ns())
         .min()
         .unwrap_or(0);
-    out.writer
-        .attach(
-            first_time,
-            first_time,
-            "scooter.dbc",
-            "text/x-dbc",
-            DBC_TEXT.as_bytes(),
-        )
-        .map_err(|e| mcap_err(e.into()))?;
+    writer.attach(
+        first_time,
+        first_time,
+        "scooter.dbc",
+        "text/x-dbc",
+        DBC_TEXT.as_bytes(),
+    )?;
     for (i, session) in sessions.iter().enumerate() {
         let mut seen: Vec<&str> = Vec::new();
         for split in &session.splits {
@@ -326,34 +368,26 @@ fn write_file(
                 format!("session{i}/split{}/config.txt", header.header.split)
             };
             let t = split.start_ns.unwrap_or(first_time);
-            out.writer
-                .attach(t, t, &name, "text/plain", header.config.as_bytes())
-                .map_err(|e| mcap_err(e.into()))?;
+            writer.attach(t, t, &name, "text/plain", header.config.as_bytes())?;
         }
     }
+    Ok(())
+}
 
-    let offsets: Vec<Vec<u64>> = sessions
-        .iter()
-        .map(|s| {
-            s.splits
-                .iter()
-                .scan(0u64, |acc, split| {
-                    let start = *acc;
-                    *acc += split.size;
-                    Some(start)
-                })
-                .collect()
-        })
-        .collect();
-    let session_bases: Vec<u64> = sessions
-        .iter()
-        .scan(progress_base, |acc, s| {
-            let start = *acc;
-            *acc += s.size();
-            Some(start)
-        })
-        .collect();
+/// Records between two progress bar updates.
+const PROGRESS_EVERY: usize = 8192;
 
+/// Every record of the file's sessions, merged in log-time order: each CAN frame raw and
+/// decoded, the semantic samples; issues go to `report`. Returns each session's mode tally.
+fn write_records(
+    out: &mut McapOut,
+    file: &OutputFile,
+    progress: &Progress,
+    summary: &mut ConvertSummary,
+    report: &mut dyn FnMut(&Issue, &mut ConvertSummary),
+) -> io::Result<Vec<ModeTally>> {
+    let sessions = file.sessions;
+    let positions = ProgressMap::new(file);
     let mut extractors: Vec<Extractor> = sessions.iter().map(Extractor::for_session).collect();
     let mut modes: Vec<ModeTally> = vec![ModeTally::default(); sessions.len()];
     let streams: Vec<TaggedRecords> = sessions
@@ -365,17 +399,9 @@ fn write_file(
         })
         .collect();
     let mut samples: Vec<Sample> = Vec::with_capacity(4);
-    let mut n = 0u64;
-    for Tagged { session, timed } in Merge::new(streams) {
-        n += 1;
-        if n % 8192 == 0 {
-            let base = session_bases.get(session).copied().unwrap_or(0);
-            let split_base = offsets
-                .get(session)
-                .and_then(|o| o.get(timed.split))
-                .copied()
-                .unwrap_or(0);
-            progress.set(base + split_base + timed.offset);
+    for (n, Tagged { session, timed }) in Merge::new(streams).enumerate() {
+        if (n + 1) % PROGRESS_EVERY == 0 {
+            progress.set(positions.at(session, timed.split, timed.offset));
         }
         summary.records += 1;
         let t = timed.time_ns;
@@ -385,9 +411,9 @@ fn write_file(
         samples.clear();
         match &timed.record {
             Record::Can(frame) => {
-                out.can_raw(t, frame).map_err(|e| mcap_err(e.into()))?;
+                out.can_raw(t, frame)?;
                 if let Some(msg) = decode::decode(frame) {
-                    out.can_message(t, &msg).map_err(|e| mcap_err(e.into()))?;
+                    out.can_message(t, &msg)?;
                     extractor.feed_message(&msg, &mut |s| samples.push(s));
                 }
             }
@@ -401,41 +427,51 @@ fn write_file(
             if let (Sample::EcuState(state), Some(tally)) = (sample, modes.get_mut(session)) {
                 tally.see(t, state.mode);
             }
-            out.sample(t, sample).map_err(|e| mcap_err(e.into()))?;
+            out.sample(t, sample)?;
         }
     }
+    Ok(modes)
+}
+
+/// Where a record lands in the progress bar's count of input bytes: its session's start, its
+/// split's start in the session, its offset in the split.
+struct ProgressMap {
+    sessions: Vec<u64>,
+    splits: Vec<Vec<u64>>,
+}
+
+impl ProgressMap {
+    fn new(file: &OutputFile) -> Self {
+        Self {
+            sessions: running_starts(file.progress_base, file.sessions.iter().map(Session::size)),
+            splits: file
+                .sessions
+                .iter()
+                .map(|s| running_starts(0, s.splits.iter().map(|split| split.size)))
+                .collect(),
+        }
+    }
+
+    fn at(&self, session: usize, split: usize, offset: u64) -> u64 {
+        let session_start = self.sessions.get(session).copied().unwrap_or(0);
+        let split_start = self
+            .splits
+            .get(session)
+            .and_then(|s| s.get(split))
+            .copied()
+            .unwrap_or(0);
+        session_start + split_start + offset
+    }
+}
+
+/// One `mode` metadata record per session (see [`ModeTally::fields`]).
+fn write_mode_metadata<W: io::Write>(
+    writer: &mut McapWriter<W>,
+    modes: &[ModeTally],
+) -> io::Result<()> {
     for (i, tally) in modes.iter().enumerate() {
-        let mut metadata = BTreeMap::new();
-        for (mode, ns) in &tally.durations_ns {
-            metadata.insert(format!("{mode}_s"), format!("{:.3}", *ns as f64 / 1e9));
-        }
-        if let Some(first) = &tally.first {
-            metadata.insert("initial".into(), first.clone());
-        }
-        metadata.insert("changes".into(), tally.changes.to_string());
-        out.writer
-            .metadata(&metadata_name("mode", i, sessions.len()), &metadata)
-            .map_err(|e| mcap_err(e.into()))?;
+        writer.metadata(&metadata_name("mode", i, modes.len()), &tally.fields().0)?;
     }
-    let McapOut {
-        writer,
-        messages,
-        message_bytes,
-        topics,
-        counts,
-        ..
-    } = out;
-    let (stats, _) = writer.finish().map_err(|e| mcap_err(e.into()))?;
-    summary.writer.add(&stats);
-    summary.input_bytes += sessions.iter().map(|s| s.size()).sum::<u64>();
-    summary.messages += messages;
-    summary.message_bytes += message_bytes;
-    for (topic, count) in topics.iter().zip(&counts) {
-        if *count > 0 {
-            *summary.messages_per_topic.entry(topic.clone()).or_default() += count;
-        }
-    }
-    summary.outputs.push(path.to_path_buf());
     Ok(())
 }
 
@@ -444,6 +480,16 @@ fn metadata_name(kind: &str, index: usize, sessions: usize) -> String {
         kind.to_string()
     } else {
         format!("{kind}/session{index}")
+    }
+}
+
+/// The fields of one metadata record.
+#[derive(Debug, Default)]
+struct Fields(BTreeMap<String, String>);
+
+impl Fields {
+    fn put(&mut self, key: &str, value: impl std::fmt::Display) {
+        self.0.insert(key.to_string(), value.to_string());
     }
 }
 
@@ -469,6 +515,22 @@ impl ModeTally {
         }
         self.last = Some((t, mode));
     }
+
+    /// `<mode>_s` (seconds in each mode), `initial` (the first mode seen) and `changes`.
+    fn fields(&self) -> Fields {
+        let mut f = Fields::default();
+        for (mode, ns) in &self.durations_ns {
+            f.put(
+                &format!("{mode}_s"),
+                format_args!("{:.3}", *ns as f64 / 1e9),
+            );
+        }
+        if let Some(first) = &self.first {
+            f.put("initial", first);
+        }
+        f.put("changes", self.changes);
+        f
+    }
 }
 
 fn write_session_metadata<W: io::Write>(
@@ -478,95 +540,52 @@ fn write_session_metadata<W: io::Write>(
     session: &Session,
 ) -> io::Result<()> {
     let n = |kind: &str| metadata_name(kind, index, sessions);
-    let mut s = BTreeMap::new();
-    s.insert("name".to_string(), session.name());
-    s.insert("splits".to_string(), session.splits.len().to_string());
-    s.insert(
-        "files".to_string(),
-        session
-            .splits
-            .iter()
-            .map(|sp| sp.name())
-            .collect::<Vec<_>>()
-            .join("\n"),
-    );
+    let mut s = Fields::default();
+    s.put("name", session.name());
+    s.put("splits", session.splits.len());
+    let files: Vec<String> = session.splits.iter().map(|sp| sp.name()).collect();
+    s.put("files", files.join("\n"));
     if let Some(t) = session.start_ns() {
-        s.insert("start_unix_ns".into(), t.to_string());
+        s.put("start_unix_ns", t);
     }
     match &session.key {
         SessionKey::Box { device_id, session } => {
-            s.insert("device_id".into(), format!("{device_id:016x}"));
-            s.insert("session".into(), session.to_string());
+            s.put("device_id", format_args!("{device_id:016x}"));
+            s.put("session", session);
         }
-        SessionKey::Candump { .. } => {
-            s.insert("source".into(), "candump".into());
-        }
-        SessionKey::Orphan { .. } => {
-            s.insert("source".into(), "box log with unreadable header".into());
-        }
+        SessionKey::Candump { .. } => s.put("source", "candump"),
+        SessionKey::Orphan { .. } => s.put("source", "box log with unreadable header"),
     }
-    writer.metadata(&n("session"), &s)?;
+    writer.metadata(&n("session"), &s.0)?;
     for split in &session.splits {
-        let mut m = BTreeMap::new();
-        m.insert("file".to_string(), split.name());
-        m.insert("size".to_string(), split.size.to_string());
+        let mut m = Fields::default();
+        m.put("file", split.name());
+        m.put("size", split.size);
         if let Some(h) = split.header() {
-            m.insert("split".into(), h.header.split.to_string());
-            m.insert("start_unix_us".into(), h.header.start.unix_us.to_string());
-            m.insert("start_mono_us".into(), h.header.start.mono_us.to_string());
-            m.insert("rtc_valid".into(), h.header.start.valid.to_string());
-            m.insert("config_intact".into(), h.config_intact.to_string());
-            m.insert("format_minor".into(), h.header.format_minor.to_string());
+            m.put("split", h.header.split);
+            m.put("start_unix_us", h.header.start.unix_us);
+            m.put("start_mono_us", h.header.start.mono_us);
+            m.put("rtc_valid", h.header.start.valid);
+            m.put("config_intact", h.config_intact);
+            m.put("format_minor", h.header.format_minor);
         }
-        writer.metadata(&format!("{}/split", n("session")), &m)?;
+        writer.metadata(&format!("{}/split", n("session")), &m.0)?;
     }
     if let Some(h) = session.file_header() {
         let fw = h.firmware;
-        let mut d = BTreeMap::new();
-        d.insert("device_id".to_string(), format!("{:016x}", h.device_id));
-        d.insert(
-            "firmware".to_string(),
-            format!("{}.{}.{}", fw.major, fw.minor, fw.patch),
+        let mut d = Fields::default();
+        d.put("device_id", format_args!("{:016x}", h.device_id));
+        d.put(
+            "firmware",
+            format_args!("{}.{}.{}", fw.major, fw.minor, fw.patch),
         );
-        d.insert("firmware_build".to_string(), format!("{:08x}", fw.build));
-        writer.metadata(&n("device"), &d)?;
-        let c = h.calibration;
-        let mut m = BTreeMap::new();
-        let mut put = |k: &str, v: String| {
-            m.insert(k.to_string(), v);
-        };
-        put(
-            "injector_flow_ug_per_s",
-            c.injector_flow_ug_per_s.to_string(),
-        );
-        put(
-            "injector_ref_pressure_kpa",
-            c.injector_ref_pressure_kpa.to_string(),
-        );
-        put("fuel_pressure_kpa", c.fuel_pressure_kpa.to_string());
-        put(
-            "fuel_density_15c_g_per_m3",
-            c.fuel_density_15c_g_per_m3.to_string(),
-        );
-        put(
-            "dead_time_us_by_battery_mv",
-            c.dead_time
-                .points()
-                .iter()
-                .map(|p| format!("{}:{}", p.battery_mv, p.dead_time_us))
-                .collect::<Vec<_>>()
-                .join(" "),
-        );
-        put(
-            "wheel_circumference_um",
-            c.wheel_circumference_um.to_string(),
-        );
-        put("wheel_pulses_per_rev", c.wheel_pulses_per_rev.to_string());
-        put("crank_teeth_per_rev", c.crank_teeth_per_rev.to_string());
-        put("crank_missing_teeth", c.crank_missing_teeth.to_string());
-        put("tdc_after_gap_ddeg", c.tdc_after_gap_ddeg.to_string());
-        put("can_bitrate", c.can_bitrate.to_string());
-        writer.metadata(&n("calibration"), &m)?;
+        d.put("firmware_build", format_args!("{:08x}", fw.build));
+        writer.metadata(&n("device"), &d.0)?;
+        let mut c = Fields::default();
+        for (key, value) in crate::inspect::calibration_map(&h.calibration) {
+            c.put(key, value);
+        }
+        writer.metadata(&n("calibration"), &c.0)?;
     }
     Ok(())
 }
@@ -601,6 +620,20 @@ impl<'t> McapOut<'t> {
             messages: 0,
             message_bytes: 0,
         }
+    }
+
+    /// Ends the file and adds its totals to `summary`.
+    fn finish(self, summary: &mut ConvertSummary) -> io::Result<()> {
+        let (stats, _) = self.writer.finish()?;
+        summary.writer.add(&stats);
+        summary.messages += self.messages;
+        summary.message_bytes += self.message_bytes;
+        for (topic, count) in self.topics.iter().zip(&self.counts) {
+            if *count > 0 {
+                *summary.messages_per_topic.entry(topic.clone()).or_default() += count;
+            }
+        }
+        Ok(())
     }
 
     fn add_channel(
