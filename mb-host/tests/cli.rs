@@ -153,4 +153,7 @@ fn a_damaged_log_completes_with_status_3() {
         csv.as_os_str(),
     ]);
     assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
+    // The report covers what was intact, and says data was lost the same way.
+    let out = mb_host(&["report".as_ref(), damaged.as_os_str()]);
+    assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
 }
