@@ -554,18 +554,9 @@ pub fn run(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<CaptureStats, Ca
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sink::tests::temp_dir;
     use crate::socket::{self, CAN_EFF_FLAG, CAN_ERR_FLAG};
     use mb_log::{decode_all, RecordKind};
-
-    /// A recording folder not made yet, inside a temporary folder removed with the guard.
-    fn temp_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
-        let tmp = tempfile::Builder::new()
-            .prefix(&format!("mb-capture-rec-{name}-"))
-            .tempdir()
-            .unwrap();
-        let dir = tmp.path().join("logs");
-        (tmp, dir)
-    }
 
     fn setup(dir: &std::path::Path, filters: &str, split_bytes: u32) -> RecordingSetup {
         RecordingSetup {

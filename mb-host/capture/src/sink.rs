@@ -212,11 +212,11 @@ impl Drop for DirSink {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A log folder not made yet, inside a temporary folder removed with the guard.
-    fn temp_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
+    pub(crate) fn temp_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
         let tmp = tempfile::Builder::new()
             .prefix(&format!("mb-capture-{name}-"))
             .tempdir()

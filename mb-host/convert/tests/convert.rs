@@ -9,6 +9,7 @@ use std::process::Command;
 use base64::Engine as _;
 use mb_convert::{convert, ConvertOptions};
 use mb_rides::{discover, Outcome, Record};
+use mb_test_support::realworld;
 use mb_test_support::synth::{write_session, SynthOptions, Written};
 use serde_json::Value;
 use tempfile::TempDir;
@@ -20,9 +21,6 @@ fn tmpdir(name: &str) -> TempDir {
         .tempdir()
         .unwrap()
 }
-
-/// The real candump captures (not in the repository; see `mb_test_support::realworld`).
-const REALWORLD: [&str; 3] = ["x250-candump.log", "x250-candump2.log", "cangen-vcan0.log"];
 
 fn quiet(output: &Path) -> ConvertOptions {
     ConvertOptions {
@@ -300,13 +298,9 @@ fn python_mcap_reader_and_jsonschema_accept_every_message() {
 
 #[test]
 fn candump_captures_convert_and_python_reads_them() {
-    let Some(realworld) =
-        mb_test_support::realworld::dir("candump_captures_convert_and_python_reads_them")
-    else {
-        return;
-    };
-    for name in REALWORLD {
-        let src = realworld.join(name);
+    // The real captures (not in the repository): none without MB_REALWORLD_DIR.
+    let captures = realworld::candumps("candump_captures_convert_and_python_reads_them");
+    for (name, src) in captures {
         let lines = std::fs::read_to_string(&src)
             .unwrap()
             .lines()
@@ -328,13 +322,7 @@ fn candump_captures_convert_and_python_reads_them() {
 
 #[test]
 fn candump_export_round_trips_the_real_captures() {
-    let Some(realworld) =
-        mb_test_support::realworld::dir("candump_export_round_trips_the_real_captures")
-    else {
-        return;
-    };
-    for name in REALWORLD {
-        let src = realworld.join(name);
+    for (name, src) in realworld::candumps("candump_export_round_trips_the_real_captures") {
         let dir = tmpdir(&format!("export-{name}"));
         let out = dir.path().join("export.log");
         let summary = mb_convert::export_candump(&[&src], &out, &mut |i| panic!("{i}")).unwrap();

@@ -182,12 +182,10 @@ fn card_image_loads_like_the_folder() {
 
 #[test]
 fn real_candump_captures_parse_completely() {
-    let Some(realworld) = mb_test_support::realworld::dir("real_candump_captures_parse_completely")
-    else {
-        return;
-    };
-    for name in ["x250-candump.log", "x250-candump2.log", "cangen-vcan0.log"] {
-        let path = realworld.join(name);
+    // The real captures (not in the repository): none without MB_REALWORLD_DIR.
+    for (name, path) in
+        mb_test_support::realworld::candumps("real_candump_captures_parse_completely")
+    {
         let text = std::fs::read_to_string(&path).unwrap();
         let lines = text.lines().filter(|l| !l.trim().is_empty()).count() as u64;
         let rides = discover(&[&path]).unwrap();

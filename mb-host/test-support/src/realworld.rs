@@ -11,6 +11,9 @@ use std::path::PathBuf;
 /// The environment variable naming the folder.
 pub const VAR: &str = "MB_REALWORLD_DIR";
 
+/// The candump captures in the folder that the host tests read.
+pub const CANDUMPS: [&str; 3] = ["x250-candump.log", "x250-candump2.log", "cangen-vcan0.log"];
+
 /// True when `CI` says this is a CI run (set, and not empty, `0` or `false`).
 pub fn in_ci() -> bool {
     std::env::var("CI").is_ok_and(|v| {
@@ -30,6 +33,16 @@ pub fn dir(test: &str) -> Option<PathBuf> {
     .or_else(|| {
         eprintln!("SKIPPED: {test}: {VAR} is not set (the folder of the real-world captures)");
         None
+    })
+}
+
+/// [`CANDUMPS`] as (name, path) in the folder; none when [`dir`] skips the test.
+pub fn candumps(test: &str) -> Vec<(&'static str, PathBuf)> {
+    dir(test).map_or_else(Vec::new, |dir| {
+        CANDUMPS
+            .iter()
+            .map(|&name| (name, dir.join(name)))
+            .collect()
     })
 }
 
