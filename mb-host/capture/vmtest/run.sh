@@ -77,10 +77,10 @@ host_has_vcan() {
 }
 
 build() {
-    # The driver is an example of mb-capture (its synthetic ride comes from a dev-dependency).
-    local targets=(-p mb-capture --example mb-capture-vmtest)
+    # The driver is its own package (vmtest/Cargo.toml): only what it needs is built.
+    local targets=(-p mb-capture-vmtest --bin mb-capture-vmtest)
     BIN="$TARGET_DIR/$TRIPLE/release"
-    DRIVER="$BIN/examples/mb-capture-vmtest"
+    DRIVER="$BIN/mb-capture-vmtest"
     local built=("$DRIVER")
     case "$MB_HOST_KIND" in
         mb-host)

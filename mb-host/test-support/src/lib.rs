@@ -1,5 +1,6 @@
 //! `mb-test-support`: what the host crates' tests, benches and examples share, kept out of the
-//! libraries' public API. Take it as a `[dev-dependencies]` entry only.
+//! libraries' public API. Take it as a `[dev-dependencies]` entry (test programs such as the vcan
+//! driver in `mb-host/capture/vmtest` may take it as a normal one; libraries never).
 //!
 //! - [`synth`]: endless, deterministic rides in the box's log format (every DBC message at its
 //!   cycle time, engine, IMU, battery, RTC syncs, events), written as split files.
