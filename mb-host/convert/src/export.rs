@@ -30,17 +30,16 @@ pub fn export_candump<P: AsRef<Path>>(
     on_issue: &mut dyn FnMut(&Issue),
 ) -> Result<ExportSummary, ConvertError> {
     let rides = discover(inputs)?;
-    let out_err = |error| ConvertError::Output {
+    let written = if output == Path::new("-") {
+        write_candump(&rides, &mut BufWriter::new(io::stdout().lock()), on_issue)
+    } else {
+        File::create(output)
+            .and_then(|file| write_candump(&rides, &mut BufWriter::new(file), on_issue))
+    };
+    written.map_err(|error| ConvertError::Output {
         path: output.to_path_buf(),
         error,
-    };
-    if output == Path::new("-") {
-        let stdout = io::stdout();
-        write_candump(&rides, &mut BufWriter::new(stdout.lock()), on_issue).map_err(out_err)
-    } else {
-        let file = File::create(output).map_err(out_err)?;
-        write_candump(&rides, &mut BufWriter::new(file), on_issue).map_err(out_err)
-    }
+    })
 }
 
 /// Writes the frames of `rides` as candump lines.
