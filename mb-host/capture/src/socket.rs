@@ -7,8 +7,8 @@ use std::os::fd::AsRawFd;
 use std::path::Path;
 use std::time::Duration;
 
-use nix::sys::socket::{recvmsg, setsockopt, sockopt, ControlMessageOwned, MsgFlags};
 use mb_log::{CanFrame, Direction};
+use nix::sys::socket::{recvmsg, setsockopt, sockopt, ControlMessageOwned, MsgFlags};
 use socketcan::{CanFilter, CanSocket, Socket, SocketOptions};
 
 /// `struct can_frame` is 16 bytes: can_id (u32, host order), len, pad, res0, len8_dlc, `data[8]`.
@@ -336,7 +336,10 @@ mod tests {
         assert_eq!(frames[2].data_len(), 0);
         assert_eq!(frames[3].data_len(), 8);
         assert_eq!((frames[1].id, frames[1].extended), (0x18FF_0001, true));
-        assert_eq!(to_bytes(&frames[1])[..4], (0x18FF_0001 | CAN_EFF_FLAG).to_ne_bytes());
+        assert_eq!(
+            to_bytes(&frames[1])[..4],
+            (0x18FF_0001 | CAN_EFF_FLAG).to_ne_bytes()
+        );
         assert!(parse(&[0; 15]).is_none());
         let mut fd = to_bytes(&frames[0]);
         fd[4] = 12;
@@ -347,12 +350,19 @@ mod tests {
     fn bytes_beyond_the_dlc_are_zeroed() {
         let f = frame(0x123, 2, [7; 8]);
         assert_eq!(f.data, [7, 7, 0, 0, 0, 0, 0, 0]);
-        assert_eq!(f, CanFrame::new(0x123, false, &[7, 7], Direction::Rx).unwrap());
+        assert_eq!(
+            f,
+            CanFrame::new(0x123, false, &[7, 7], Direction::Rx).unwrap()
+        );
     }
 
     #[test]
     fn error_frame_keeps_class_bits() {
-        let f = frame(CAN_ERR_FLAG | 0x0004 | 0x0040, 8, [0, 0x10, 0, 0, 0, 0, 0x80, 0]);
+        let f = frame(
+            CAN_ERR_FLAG | 0x0004 | 0x0040,
+            8,
+            [0, 0x10, 0, 0, 0, 0, 0x80, 0],
+        );
         assert!(f.error && !f.extended);
         assert_eq!(f.id, 0x44);
         let wide = frame(CAN_ERR_FLAG | 0x0800, 8, [0; 8]);
