@@ -85,33 +85,31 @@ fn too_many_capture_filters_is_a_usage_error() {
 
 #[test]
 fn a_missing_input_fails_with_status_1_and_names_the_path() {
+    // Paths inside a fresh temporary folder: certain not to exist on any machine.
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let ride = tmp.path().join("absent").join("ride.mbl");
     for command in ["inspect", "report"] {
-        let out = run(&[command, "/nonexistent/ride.mbl"]);
+        let out = mb_host(&[command.as_ref(), ride.as_os_str()]);
         assert_eq!(out.status.code(), Some(1), "{command}: {}", stderr(&out));
         let err = stderr(&out);
-        assert!(
-            err.starts_with("error: reading /nonexistent/ride.mbl: "),
-            "{command}: {err}"
-        );
+        let expected = format!("error: reading {}: ", ride.display());
+        assert!(err.starts_with(&expected), "{command}: {err}");
         // The OS error comes last in the chain, once.
         assert_eq!(err.matches("No such file").count(), 1, "{command}: {err}");
     }
-    let tmp = tempfile::tempdir().expect("temp dir");
     let out_dir = tmp.path().join("out");
+    let params = tmp.path().join("absent").join("params.toml");
     let out = mb_host(&[
         "simulate".as_ref(),
         "s1".as_ref(),
         "-o".as_ref(),
         out_dir.as_os_str(),
         "--params".as_ref(),
-        "/nonexistent/params.toml".as_ref(),
+        params.as_os_str(),
     ]);
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
-    assert!(
-        stderr(&out).starts_with("error: reading /nonexistent/params.toml: "),
-        "{}",
-        stderr(&out)
-    );
+    let expected = format!("error: reading {}: ", params.display());
+    assert!(stderr(&out).starts_with(&expected), "{}", stderr(&out));
 }
 
 #[test]

@@ -283,7 +283,7 @@ fn python_mcap_reader_and_jsonschema_accept_every_message() {
         "foxglove.FrameTransform"
     );
     assert_eq!(report["compression"], serde_json::json!(["zstd"]));
-    // Every fixed topic was validated against its schema, but /engine/crank_tooth: the
+    // Every fixed topic was validated against its schema except the crank-tooth topic: the
     // generator writes no crank-tooth records (the unit tests validate that topic's payloads).
     for topic in mb_convert::topics::FIXED {
         let absent = topic == mb_convert::topics::CRANK_TOOTH;
