@@ -1,6 +1,6 @@
 //! Conversion throughput against its floor, in one run.
 //!
-//! 1. Writes a synthetic ride in the box's format (mb_rides::synth, streamed to split files of
+//! 1. Writes a synthetic ride in the box's format (mb_test_support::synth, streamed to split files of
 //!    64 MiB; not timed). Size: env `MB_BENCH_MB` (default 24 MB; the README's figures are
 //!    measured with `MB_BENCH_MB=200`).
 //! 2. Converts it to MCAP on one thread (zstd on the converting thread, the writer's level),
