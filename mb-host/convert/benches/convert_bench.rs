@@ -1,8 +1,8 @@
 //! Conversion throughput against its floor, in one run.
 //!
-//! 1. Writes a synthetic ride in the box's format (mb_test_support::synth, streamed to split files of
-//!    64 MiB; not timed). Size: env `MB_BENCH_MB` (default 24 MB; the README's figures are
-//!    measured with `MB_BENCH_MB=200`).
+//! 1. Writes a synthetic ride in the box's format (mb_test_support::synth, streamed to split
+//!    files of 64 MiB; not timed). Size: env `MB_BENCH_MB` (default 24 MB; the README's figures
+//!    are measured with `MB_BENCH_MB=200`).
 //! 2. Converts it to MCAP on one thread (zstd on the converting thread, the writer's level),
 //!    timing the whole conversion. The writer reports how long its zstd calls on the chunks took
 //!    (the chunks hold the message records: payload plus MCAP framing, schemas, channels).
