@@ -1,12 +1,8 @@
 //! Log lines over RTT, with the `defmt` cargo feature only.
 //!
-//! With the feature (`cargo xtask flash`), `defmt-rtt` is the global logger, `panic-probe` the
-//! panic handler (it prints the panic message through defmt before it stops the core), and
-//! every line carries the `embassy_time` uptime in microseconds; `probe-rs run` shows the lines
-//! as they come. Without it (the release image `cargo xtask cross` measures), `panic-halt` is
-//! the panic handler and [`info!`] / [`warning!`] expand to nothing: no format string, logger or
-//! RTT buffer is in the image. Their arguments are still type-checked (taken by reference and
-//! dropped), so a log line cannot break only one of the two builds.
+//! The macros, the logger and the panic handler come from `board_log` (with the `defmt`
+//! feature: defmt-rtt and panic-probe; without it: nothing logged, panic-halt). This module
+//! holds what this board logs.
 //!
 //! The level filter is defmt's `DEFMT_LOG` at build time; `cargo xtask flash` sets `info`.
 
@@ -15,45 +11,11 @@ use embassy_stm32::can::enums::BusErrorMode;
 use embassy_stm32::can::Properties;
 use scooter_bus::{ActiveErrors, FailSafeClass};
 
-#[cfg(feature = "defmt")]
-use defmt_rtt as _;
-#[cfg(not(feature = "defmt"))]
-use panic_halt as _;
-#[cfg(feature = "defmt")]
-use panic_probe as _;
-
-#[cfg(feature = "defmt")]
-defmt::timestamp!("{=u64:us}", embassy_time::Instant::now().as_micros());
-
-/// `defmt::info!` with the feature, nothing without it.
-#[cfg(feature = "defmt")]
-macro_rules! info {
-    ($($arg:tt)*) => { defmt::info!($($arg)*) };
-}
-
-/// `defmt::info!` with the feature, nothing without it.
-#[cfg(not(feature = "defmt"))]
-#[allow(unused_macros)]
-macro_rules! info {
-    ($fmt:literal $(, $arg:expr)* $(,)?) => {{ $( let _ = &$arg; )* }};
-}
-
-/// `defmt::warn!` with the feature, nothing without it.
-#[cfg(feature = "defmt")]
-macro_rules! warning {
-    ($($arg:tt)*) => { defmt::warn!($($arg)*) };
-}
-
-/// `defmt::warn!` with the feature, nothing without it.
-#[cfg(not(feature = "defmt"))]
-#[allow(unused_macros)]
-macro_rules! warning {
-    ($fmt:literal $(, $arg:expr)* $(,)?) => {{ $( let _ = &$arg; )* }};
-}
-
+// The logger, the panic handler and the two macros are shared by every board (board_log).
+use board_log as _;
 // Without the feature, some of them are used only in code that the feature leaves out.
 #[allow(unused_imports)]
-pub(crate) use {info, warning};
+pub(crate) use board_log::{info, warning};
 
 /// Logs the fail-safe class whenever it changes (the first step logs it too). Without the
 /// feature it holds and does nothing.
