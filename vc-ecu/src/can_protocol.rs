@@ -17,10 +17,24 @@
 //!
 //! A message is in error when (a) no accepted frame arrived within its timeout (measured from
 //! power-up plus [`STARTUP_GRACE_US`] until its first frame), or (b)
-//! [`MAX_BAD_FRAMES_IN_ROW`] consecutive frames were rejected (checksum, repeated or
-//! out-of-sequence alive counter, wrong length, out-of-range or unknown value); (b) clears after
-//! [`GOOD_FRAMES_TO_RECOVER`] accepted frames in a row. One lost frame between two received ones
-//! is tolerated (alive-counter jump of 2, `scooter-bus` default).
+//! [`MAX_BAD_FRAMES_IN_ROW`] frames were rejected (checksum, repeated or out-of-sequence alive
+//! counter, wrong length, out-of-range or unknown value, or arriving sooner than half its DBC
+//! cycle after the last accepted one) with fewer than [`GOOD_FRAMES_TO_RECOVER`] accepted
+//! frames in a row between them; (b) clears after [`GOOD_FRAMES_TO_RECOVER`] accepted frames in
+//! a row. One lost frame between two received ones is tolerated (alive-counter jump of 2,
+//! `scooter-bus` default).
+//!
+//! Why rejects are not forgiven by a single good frame: a second sender of the same id (a rogue
+//! node with a valid checksum and a plausible counter) interleaves its frames with the real
+//! node's, so every other frame collides with the counter sequence or arrives too early. The
+//! rejects then never come three in a row, but they do come three without five good frames
+//! between them: the message is in error within three of its cycles.
+//!
+//! | rule | detected after (worst case, plus one 20 ms control step) |
+//! |---|---|
+//! | timeout | the DBC `RxTimeoutMs` (50 ms TPS/TVA_Position, 250 ms HMI_Command, 500 ms heartbeats) |
+//! | rejected frames | the third reject: three cycles of the message (30 ms TPS/TVA_Position) |
+//! | second sender of the id | the third colliding frame: three cycles of the message |
 
 use scooter_bus::e2e::{AliveCounterMonitor, E2eStatus};
 use scooter_bus::{BusMessage, DecodeError};
@@ -34,6 +48,12 @@ pub enum RxReject {
     E2e(E2eStatus),
     /// The payload passed E2E but did not decode (range, value table); names the signal.
     Decode(DecodeError),
+    /// Sooner than half the message's DBC cycle after the last accepted frame: a second
+    /// sender of the id, a replay or a flood of it.
+    TooEarly,
+    /// A frame with an id only the MECU sends: another node impersonates the MECU
+    /// (see [`crate::intrusion`]).
+    OwnId,
 }
 
 /// What [`crate::Mecu::on_frame`] did with a frame.
@@ -52,8 +72,9 @@ pub enum RxOutcome {
 pub struct RxMessage<M> {
     monitor: AliveCounterMonitor,
     timeout_us: u64,
+    min_interval_us: u64,
     last_accepted_us: Option<u64>,
-    bad_in_row: u8,
+    rejects_unforgiven: u8,
     good_in_row: u8,
     faulted: bool,
     latest: Option<M>,
@@ -74,8 +95,9 @@ impl<M: BusMessage + Copy> RxMessage<M> {
         Self {
             monitor: AliveCounterMonitor::for_message(M::SPEC),
             timeout_us: u64::from(timeout_ms) * 1000,
+            min_interval_us: cycle_time_us::<M>() / 2,
             last_accepted_us: None,
-            bad_in_row: 0,
+            rejects_unforgiven: 0,
             good_in_row: 0,
             faulted: false,
             latest: None,
@@ -86,27 +108,36 @@ impl<M: BusMessage + Copy> RxMessage<M> {
 
     /// Check and decode one frame's payload received at `now_us`.
     pub fn on_frame(&mut self, now_us: u64, data: &[u8]) -> Result<M, RxReject> {
-        let status = self.monitor.check(ms(now_us), data);
-        let decoded = if status.is_accepted() {
-            M::decode(data).map_err(RxReject::Decode)
+        let too_early = self
+            .last_accepted_us
+            .is_some_and(|last| now_us.saturating_sub(last) < self.min_interval_us);
+        // A frame that comes too early is rejected before the counter check, so it does not
+        // move the monitor's reference counter away from the real sender's sequence.
+        let decoded = if too_early {
+            Err(RxReject::TooEarly)
         } else {
-            Err(RxReject::E2e(status))
+            let status = self.monitor.check(ms(now_us), data);
+            if status.is_accepted() {
+                M::decode(data).map_err(RxReject::Decode)
+            } else {
+                Err(RxReject::E2e(status))
+            }
         };
         match decoded {
             Ok(message) => {
                 self.latest = Some(message);
                 self.last_accepted_us = Some(now_us);
-                self.bad_in_row = 0;
                 self.good_in_row = self.good_in_row.saturating_add(1);
                 if self.good_in_row >= GOOD_FRAMES_TO_RECOVER {
+                    self.rejects_unforgiven = 0;
                     self.faulted = false;
                 }
                 Ok(message)
             }
             Err(reject) => {
                 self.good_in_row = 0;
-                self.bad_in_row = self.bad_in_row.saturating_add(1);
-                if self.bad_in_row >= MAX_BAD_FRAMES_IN_ROW {
+                self.rejects_unforgiven = self.rejects_unforgiven.saturating_add(1);
+                if self.rejects_unforgiven >= MAX_BAD_FRAMES_IN_ROW {
                     self.faulted = true;
                 }
                 self.last_reject = Some(reject);

@@ -25,7 +25,8 @@
 //! ```
 //!
 //! * Frames in: TPS_Position, TPS_Heartbeat, TVA_Position, TVA_Heartbeat, HMI_Command,
-//!   HMI_Heartbeat, MB_Heartbeat (others are `Ignored`). E2E checksum, alive counter, DBC
+//!   HMI_Heartbeat, MB_Heartbeat (others are `Ignored`, except the MECU's own ids, which are
+//!   `Rejected(OwnId)` and fail-safe causes, see [`intrusion`]). E2E checksum, alive counter, DBC
 //!   ranges and DBC timeouts are checked; see [`can_protocol`].
 //! * Frames out of each `step`: TVA_Command, MECU_State, MECU_Velocity (every step, 20 ms),
 //!   MECU_Heartbeat (every 100 ms), encoded with `scooter-bus`.
@@ -44,7 +45,8 @@
 //! * [`set_velocity`]: grip -> set velocity curve with dead band.
 //! * [`velocity_controller`]: adaptive PI, Eqs. 6-10.
 //! * [`throttle_map`]: air-charge demand to valve opening (throttle linearisation).
-//! * [`cruise`], [`driving_mode`], [`failsafe`], [`can_protocol`], and [`Mecu`] tying them.
+//! * [`cruise`], [`driving_mode`], [`failsafe`], [`can_protocol`], [`intrusion`] (frames with
+//!   the MECU's own ids), and [`Mecu`] tying them.
 //!
 //! Determinism: f32 arithmetic only (+ - * / comparisons, no transcendental functions, no
 //! `mul_add`, so no FMA contraction), integer time; the same call sequence gives bit-identical
@@ -56,6 +58,7 @@ pub mod can_protocol;
 pub mod cruise;
 pub mod driving_mode;
 pub mod failsafe;
+pub mod intrusion;
 pub mod mecu;
 pub mod params;
 pub mod reference;

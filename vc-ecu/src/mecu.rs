@@ -9,10 +9,11 @@ use scooter_bus::{
     TvaHeartbeat, TvaPosition, TvaRequest,
 };
 
-use crate::can_protocol::{cycle_time_us, RxMessage, RxOutcome, Schedule};
+use crate::can_protocol::{cycle_time_us, RxMessage, RxOutcome, RxReject, Schedule};
 use crate::cruise::{Cruise, CruiseButton, CruiseInputs};
 use crate::driving_mode::DrivingModeSelector;
 use crate::failsafe::{Causes, FailSafe};
+use crate::intrusion::{is_own_id, Impersonation};
 use crate::params::{
     PiParamSet, SLIP_MIN_SPEED_KMH, STARTUP_GRACE_US, TSS_PULSES_PER_WHEEL_REV,
     TVA_TRACKING_BAND_PCT, TVA_TRACKING_TIME_US, WATCHDOG_MAX_STEP_AGE_US, WHEEL_CIRCUMFERENCE_M,
@@ -259,6 +260,7 @@ pub struct Mecu {
     tx: Tx,
     buttons: CruiseButtons,
     monitors: Monitors,
+    impersonation: Impersonation,
 }
 
 impl Default for Mecu {
@@ -292,6 +294,7 @@ impl Mecu {
                 last_request: CruiseRequest::None,
             },
             monitors: Monitors::default(),
+            impersonation: Impersonation::default(),
         }
     }
 
@@ -315,6 +318,10 @@ impl Mecu {
     /// A received CAN frame (11-bit id, payload of DLC bytes).
     pub fn on_frame(&mut self, now_us: u64, id: u16, data: &[u8]) -> RxOutcome {
         self.clock.boot(now_us);
+        if is_own_id(id) {
+            self.impersonation.on_own_id(now_us, id);
+            return RxOutcome::Rejected(RxReject::OwnId);
+        }
         let rx = &mut self.rx;
         let result = match id {
             TpsPosition::ID => rx.tps_position.on_frame(now_us, data).map(drop),
@@ -403,8 +410,10 @@ impl Mecu {
     /// The fail-safe causes present now, from the checks of every input.
     fn check_inputs(&mut self, time: &StepTime, rx: &Received, speed: &SpeedEstimate) -> Checked {
         let tps = self.check_tps(time, rx);
-        let tva_error = self.check_tva(time, rx);
-        let hmi_can_error = self.rx.hmi_command.in_error(time.now_us, time.boot_us)
+        let tva_error =
+            self.check_tva(time, rx) || self.impersonation.tva_command_spoofed(time.now_us);
+        let hmi_can_error = self.impersonation.status_spoofed(time.now_us)
+            || self.rx.hmi_command.in_error(time.now_us, time.boot_us)
             || self.rx.hmi_heartbeat.in_error(time.now_us, time.boot_us)
             || rx.hmi_heartbeat.is_some_and(|h| node_failed(h.node_state));
         let causes = Causes {
@@ -661,6 +670,11 @@ impl Mecu {
     /// Active fail-safe error IDs.
     pub fn active_errors(&self) -> ActiveErrors {
         self.failsafe.active()
+    }
+
+    /// Frames with the MECU's own ids received since power-up (another node impersonates it).
+    pub fn impersonating_frames(&self) -> u32 {
+        self.impersonation.frames()
     }
 
     /// The measurement box's heartbeat is current (informational; not a fail-safe input).

@@ -201,6 +201,28 @@ fn cases() -> Vec<Case> {
             clear: |r| r.tva_stuck = false,
             detect_within_ms: 300 + 60,
         },
+        Case {
+            name: "rogue TPS_Position (valid CRC, counter one ahead of the real TPS)",
+            id: ErrorId::TpsError,
+            inject: |r| r.rogue_tps_grip = Some(100.0),
+            clear: |r| r.rogue_tps_grip = None,
+            // Three colliding frames, 10 ms apart, + one step.
+            detect_within_ms: 30 + 40,
+        },
+        Case {
+            name: "foreign TVA_Command (the MECU's own id)",
+            id: ErrorId::TvaError,
+            inject: |r| r.rogue_tva_command = Some(100.0),
+            clear: |r| r.rogue_tva_command = None,
+            detect_within_ms: 20 + 20,
+        },
+        Case {
+            name: "foreign MECU_State (the MECU's own id)",
+            id: ErrorId::HmiCanError,
+            inject: |r| r.rogue_mecu_state = true,
+            clear: |r| r.rogue_mecu_state = false,
+            detect_within_ms: 20 + 20,
+        },
     ]
 }
 

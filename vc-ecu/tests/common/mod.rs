@@ -83,6 +83,15 @@ pub struct Rig {
     /// step time (the capture ticks stay exact).
     pub batch_edges: bool,
     queued: Vec<(SpeedInput, u32)>,
+
+    // Rogue node (attacks): frames with a valid checksum, sent 5 ms after each real frame.
+    /// Send TPS_Position with this grip, its counter one ahead of the real TPS's last one.
+    pub rogue_tps_grip: Option<f32>,
+    /// Send TVA_Command (the MECU's own id) with this position.
+    pub rogue_tva_command: Option<f32>,
+    /// Send MECU_State (the MECU's own id) every 20 ms.
+    pub rogue_mecu_state: bool,
+    last_real_tps_counter: u8,
 }
 
 const DT_US: u64 = 1000;
@@ -128,6 +137,10 @@ impl Rig {
             max_front_kmh: 0.0,
             batch_edges: false,
             queued: Vec::new(),
+            rogue_tps_grip: None,
+            rogue_tva_command: None,
+            rogue_mecu_state: false,
+            last_real_tps_counter: 0,
         }
     }
 
@@ -190,10 +203,54 @@ impl Rig {
         c
     }
 
+    /// The rogue node: 5 ms after each real frame, so it never comes too early by its own
+    /// timing; only its collisions with the real sender's counter sequence can give it away.
+    fn send_rogue(&mut self) {
+        let ms = self.now_us / 1000;
+        if ms % 10 == 5 {
+            if let Some(grip) = self.rogue_tps_grip {
+                let frame = TpsPosition {
+                    counter: (self.last_real_tps_counter + 1) % 16,
+                    status: TpsStatus::Ok,
+                    calibration_required: false,
+                    grip_position_pct: grip,
+                    channel_a_pct: grip,
+                    channel_b_pct: grip,
+                }
+                .encode();
+                self.mecu.on_frame(self.now_us, frame.id, frame.payload());
+            }
+        }
+        if ms % 20 == 5 {
+            if let Some(position_pct) = self.rogue_tva_command {
+                let frame = TvaCommand {
+                    counter: 0,
+                    request: TvaRequest::Position,
+                    position_pct,
+                }
+                .encode();
+                self.mecu.on_frame(self.now_us, frame.id, frame.payload());
+            }
+            if self.rogue_mecu_state {
+                let frame = self.state_frame_copy();
+                self.mecu.on_frame(self.now_us, frame.id, frame.payload());
+            }
+        }
+    }
+
+    fn state_frame_copy(&self) -> Frame {
+        self.frame(MecuState::ID).unwrap_or(Frame {
+            id: MecuState::ID,
+            len: 8,
+            data: [0; 8],
+        })
+    }
+
     fn send_nodes(&mut self) {
         let ms = self.now_us / 1000;
         if ms % 10 == 0 {
             let counter = self.counter(Msg::TpsPosition);
+            self.last_real_tps_counter = counter;
             let grip = self.grip_pct;
             let mut frame = TpsPosition {
                 counter,
@@ -356,6 +413,7 @@ impl Rig {
     pub fn run_ms(&mut self, ms: u64) {
         for _ in 0..ms {
             self.send_nodes();
+            self.send_rogue();
             self.emit_edges();
             if (self.now_us / 1000) % 20 == 0 {
                 for (input, ticks) in std::mem::take(&mut self.queued) {
