@@ -42,6 +42,9 @@ pub enum SimError {
         #[source]
         source: MbConfigError,
     },
+    /// `simulate robustness`: the controller requirement does not hold over the matrix.
+    #[error("the controller requirement fails {violations} times over {cases} cases")]
+    RequirementFailed { violations: usize, cases: usize },
     /// The simulated card recorder had to drop records (its queue overflowed).
     #[error("the recorder dropped {count} records writing below {}", dir.display())]
     RecorderDropped { dir: PathBuf, count: u64 },

@@ -20,6 +20,7 @@ pub mod powertrain;
 pub mod recorder;
 pub mod rider;
 pub mod road;
+pub mod robustness;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;

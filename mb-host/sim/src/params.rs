@@ -40,6 +40,27 @@ pub struct SimParams {
     pub sensors: SensorParams,
     /// `[integration]` solver step.
     pub integration: IntegrationParams,
+    /// `[road]` a gradient profile added to the scenario's own.
+    pub road: RoadParams,
+}
+
+/// A gradient profile laid over every scenario's road (default: none, the scenario's road).
+#[derive(Clone, Debug, PartialEq, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct RoadParams {
+    /// Points `[distance from the start m, gradient %]`, linearly interpolated and held beyond
+    /// the ends (positive uphill), added to the scenario's gradient (choice: empty). Example:
+    /// `gradient = [[0, 0], [300, 3], [900, 3], [1000, -2]]`.
+    pub gradient: Vec<[f64; 2]>,
+}
+
+impl RoadParams {
+    /// The added gradient at a distance from the start, %.
+    pub fn gradient_pct(&self, x_m: f64) -> f64 {
+        let xs: Vec<f64> = self.gradient.iter().map(|p| p[0]).collect();
+        let ys: Vec<f64> = self.gradient.iter().map(|p| p[1]).collect();
+        interp(&xs, &ys, x_m)
+    }
 }
 
 /// Eq. 4 properties (paper table) plus wind.
@@ -209,6 +230,11 @@ pub struct EngineParams {
     pub beta: f64,
     /// Engine speed at which `beta` holds; beta scales with rpm, rpm (choice).
     pub beta_ref_rpm: f64,
+    /// Flow area of this engine's butterfly against the nominal one the MECU's valve
+    /// characteristic was calibrated on (1.0; 0.85 is a 15 % leaner butterfly: the same opening
+    /// passes less air, so the engine needs more valve for the same charge). Scales the opened
+    /// area above the leakage (choice: the part-to-part spread of bore, plate and stop screw).
+    pub butterfly_area_scale: f64,
 }
 
 impl Default for EngineParams {
@@ -224,6 +250,7 @@ impl Default for EngineParams {
             throttle_leak_area: 0.008,
             beta: 0.3,
             beta_ref_rpm: 7000.0,
+            butterfly_area_scale: 1.0,
         }
     }
 }
@@ -337,6 +364,10 @@ pub struct SensorParams {
     pub imu_accel_noise: f64,
     /// IMU gyro noise (1 sigma), deg/s (choice).
     pub imu_gyro_noise: f64,
+    /// IMU gyro bias left after the chip's factory trim (1 sigma of each axis' constant
+    /// offset, drawn per seed), deg/s (choice; the attitude filter turns a bias `b` into a
+    /// steady error of about `b` x its 1 s time constant).
+    pub imu_gyro_bias_dps: f64,
 }
 
 impl Default for SensorParams {
@@ -350,6 +381,7 @@ impl Default for SensorParams {
             battery_noise_v: 0.05,
             imu_accel_noise: 0.05,
             imu_gyro_noise: 0.2,
+            imu_gyro_bias_dps: 0.1,
         }
     }
 }
@@ -444,6 +476,21 @@ mod tests {
             cause.as_deref().is_some_and(|c| c.contains("betta")),
             "{cause:?}"
         );
+    }
+
+    #[test]
+    fn road_overlay_and_butterfly_come_from_the_toml() {
+        let p = SimParams::from_toml(
+            "[road]\ngradient = [[100.0, 0.0], [200.0, 4.0]]\n[engine]\nbutterfly_area_scale = 0.85\n",
+            "t.toml",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(p.road.gradient_pct(0.0), 0.0);
+        assert!((p.road.gradient_pct(150.0) - 2.0).abs() < 1e-12);
+        assert_eq!(p.road.gradient_pct(1e6), 4.0);
+        assert_eq!(p.engine.butterfly_area_scale, 0.85);
+        assert_eq!(SimParams::default().road.gradient_pct(50.0), 0.0);
+        assert!(SimParams::from_toml("[road]\ngradient = [[1.0]]\n", "t.toml").is_err());
     }
 
     #[test]

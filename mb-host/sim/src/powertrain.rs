@@ -49,11 +49,13 @@ pub fn wot_wheel_force_n(p: &SimParams, v_ms: f64) -> f64 {
     }
 }
 
-/// Butterfly flow area as a fraction of the open bore.
+/// Butterfly flow area as a fraction of the nominal open bore (`butterfly_area_scale` scales
+/// the opened part).
 fn throttle_area(p: &SimParams, x: f64) -> f64 {
     let leak = p.engine.throttle_leak_area;
     let x = x.clamp(0.0, 1.0);
-    leak + (1.0 - leak) * (1.0 - (x * core::f64::consts::FRAC_PI_2).cos())
+    let opened = (1.0 - leak) * (1.0 - (x * core::f64::consts::FRAC_PI_2).cos());
+    leak + p.engine.butterfly_area_scale.max(0.0) * opened
 }
 
 fn series_flow(p: &SimParams, x: f64, rpm: f64) -> f64 {
@@ -308,6 +310,22 @@ mod tests {
         }
         // half opening gives far more than half the charge at 7000 rpm
         assert!(charge_fraction(&p, 0.5, 7000.0) > 0.7);
+    }
+
+    #[test]
+    fn a_leaner_butterfly_needs_more_valve_for_the_same_charge() {
+        let nominal = SimParams::default();
+        let mut lean = nominal.clone();
+        lean.engine.butterfly_area_scale = 0.85;
+        for x in [0.1, 0.3, 0.5] {
+            let (n, l) = (
+                charge_fraction(&nominal, x, 7000.0),
+                charge_fraction(&lean, x, 7000.0),
+            );
+            assert!(l < 0.97 * n, "{x}: {l} vs {n}");
+        }
+        // Full throttle is full charge for either (P(v) is the engine's full-throttle power).
+        assert!((charge_fraction(&lean, 1.0, 7000.0) - 1.0).abs() < 1e-12);
     }
 
     #[test]

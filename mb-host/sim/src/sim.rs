@@ -558,6 +558,7 @@ pub fn run(config: &SimConfig, sink: &mut dyn RecordSink) -> RunOutput {
                 }
             }
         };
+        let gradient_pct = gradient_pct + p.road.gradient_pct(veh.x_m);
         let angle = (gradient_pct / 100.0).atan();
         let f = forces(p, veh.v_ms, angle, pt.wheel_force_n, brake_n);
         let x0 = veh.x_m;

@@ -110,22 +110,30 @@ fn s3_vc_overshoot_smaller_than_original() {
     assert!((end_vc - LIMIT).abs() < 1.0, "{end_vc}");
 }
 
-/// The MECU's valve characteristic (vc_ecu::throttle_map) is a calibration of the engine; here
-/// it must match the simulated engine's charge at the speed it was taken at, or the closed-loop
-/// results above would hold only for a controller calibrated to some other engine.
+/// The MECU's valve characteristic (vc_ecu::throttle_map) is a calibration of the nominal
+/// engine: it matches the default plant's charge at the speed it was taken at. A plant that
+/// differs (`[engine] butterfly_area_scale`, `beta`) no longer matches it, and the robustness
+/// matrix (`mb_sim::robustness`) measures the controller on such plants.
 #[test]
-fn mecu_valve_characteristic_matches_the_simulated_engine() {
-    let p = mb_sim::params::SimParams::default();
+fn mecu_valve_characteristic_is_a_calibration_of_the_nominal_engine() {
+    let nominal = mb_sim::params::SimParams::default();
+    let mut lean = nominal.clone();
+    lean.engine.butterfly_area_scale = 0.85;
+    let mut worst_lean: f64 = 0.0;
     for pt in vc_ecu::throttle_map::VALVE_CHARACTERISTIC {
-        let charge = 100.0
-            * mb_sim::powertrain::charge_fraction(&p, f64::from(pt.valve_pct) / 100.0, 7000.0);
+        let valve = f64::from(pt.valve_pct) / 100.0;
+        let charge = 100.0 * mb_sim::powertrain::charge_fraction(&nominal, valve, 7000.0);
         // The engine leaks 2.8 % of full charge through the closed valve.
         let expected = f64::from(pt.charge_pct).max(2.8);
         assert!(
             (charge - expected).abs() < 0.5,
-            "{pt:?}: engine gives {charge:.2} %"
+            "{pt:?}: nominal engine gives {charge:.2} %"
         );
+        let lean_charge = 100.0 * mb_sim::powertrain::charge_fraction(&lean, valve, 7000.0);
+        worst_lean = worst_lean.max(expected - lean_charge);
     }
+    // A 15 % leaner butterfly passes clearly less air than calibrated at part throttle.
+    assert!(worst_lean > 3.0, "{worst_lean}");
 }
 
 #[test]
