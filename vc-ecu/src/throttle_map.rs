@@ -42,7 +42,8 @@ const fn pt(charge_pct: f32, valve_pct: f32) -> CharacteristicPoint {
 /// (flow area `1 - cos(x * 90 deg)` with 0.8 % leakage, engine-to-throttle area ratio 0.3),
 /// inverted numerically and rounded to 0.1 %. On the scooter it is measured once: hold engine
 /// speed on a roller dyno and record manifold pressure (or air mass) over valve opening.
-/// `mb-sim` checks that it matches the simulated engine.
+/// `mb-sim` checks that it matches its nominal engine (its robustness matrix runs the
+/// controller on engines that differ from it).
 pub const VALVE_CHARACTERISTIC: [CharacteristicPoint; 14] = [
     pt(0.0, 0.0),
     pt(5.0, 7.2),
