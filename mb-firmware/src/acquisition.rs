@@ -9,7 +9,8 @@
 
 use crate::config::{Config, ConfigError};
 use crate::engine::{
-    ignition_event, BatteryDivider, CrankDecoder, InjectionDecoder, ToothOutcome, TriggerWheel,
+    ignition_event, BatteryDivider, CoilDecoder, CrankDecoder, InjectionDecoder, ToothOutcome,
+    TriggerWheel,
 };
 use crate::imu::{ComplementaryFilter, ImuSample as ImuInput};
 use crate::logger::{CardStatus, ConfigLoad};
@@ -73,6 +74,7 @@ pub struct Acquisition {
     selection: CanSelection,
     crank: CrankDecoder,
     injection: InjectionDecoder,
+    coil: CoilDecoder,
     filter: ComplementaryFilter,
     battery: BatteryDivider,
     clock: UtcClock,
@@ -121,6 +123,7 @@ impl Acquisition {
             config,
             crank: CrankDecoder::new(wheel),
             injection: InjectionDecoder::new(),
+            coil: CoilDecoder::new(),
             filter: ComplementaryFilter::new(ComplementaryFilter::DEFAULT_TAU_S),
             battery: BatteryDivider::BOARD,
             clock,
@@ -390,6 +393,14 @@ impl Acquisition {
         }
     }
 
+    /// An edge of the ignition coil's primary line (`energised` = coil charging): the cut is
+    /// the spark, logged with the dwell measured from the charging edge before it.
+    pub fn on_coil(&mut self, sink: &mut impl BlockSink, t_us: u64, energised: bool) {
+        if let Some(spark) = self.coil.on_edge(t_us, energised) {
+            self.on_spark(sink, spark.t_us, spark.dwell_us);
+        }
+    }
+
     /// An ignition (spark) edge; `dwell_us` if the board measured the coil on-time.
     pub fn on_spark(&mut self, sink: &mut impl BlockSink, t_us: u64, dwell_us: u16) {
         if !self.config.ignition {
@@ -461,6 +472,38 @@ impl Acquisition {
 
     /// Periodic work: start/stop, RTC sync records, sealing, splits, bus status.
     pub fn poll(&mut self, sink: &mut impl BlockSink, now_us: u64, logger: &LoggerView) -> Outputs {
+        let out = self.poll_inner(sink, now_us, logger);
+        if self.config.can_tx {
+            for frame in &out.tx {
+                self.log_sent(sink, now_us, frame);
+            }
+        }
+        out
+    }
+
+    /// A frame the box sends, logged as "sent" through the CAN selection (`can_tx = on`).
+    fn log_sent(&mut self, sink: &mut impl BlockSink, t_us: u64, frame: &scooter_bus::Frame) {
+        let id = CanId::standard(u32::from(frame.id));
+        if !self.recorder.is_recording() || !self.selection.keep(id, t_us) {
+            return;
+        }
+        if let Some(can) = CanFrame::new(
+            u32::from(frame.id),
+            false,
+            frame.payload(),
+            mb_log::Direction::Tx,
+        ) {
+            self.stats.can_kept += 1;
+            self.emit(sink, t_us, RecordKind::Can(can));
+        }
+    }
+
+    fn poll_inner(
+        &mut self,
+        sink: &mut impl BlockSink,
+        now_us: u64,
+        logger: &LoggerView,
+    ) -> Outputs {
         let mut out = Outputs {
             rtc_write: self.rtc_written.take(),
             ..Outputs::default()

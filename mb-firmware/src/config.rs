@@ -13,6 +13,7 @@
 //! injection       = on         # each injection pulse
 //! ignition        = on         # each ignition event
 //! battery_hz      = 10         # 0..=100
+//! can_tx          = off        # also log the box's own MB_* frames (direction "sent")
 //! rtc_sync_s      = 10         # RTC-sync record period, 1..=3600
 //! # splits
 //! split_mib       = 64         # 1..=4095 (FAT32 file limit)
@@ -49,6 +50,9 @@ pub struct Config {
     pub split_bytes: u32,
     /// 0 = split on size only.
     pub split_s: u32,
+    /// Log the frames the box sends itself (`MB_*`, direction "sent"), through the same
+    /// CAN selection; off by default, since the controller does not receive its own frames.
+    pub can_tx: bool,
     /// CAN selection rules (empty = log every frame); `CanSelection::new` runs them.
     pub can: CanRules,
 }
@@ -64,6 +68,7 @@ impl Default for Config {
             rtc_sync_s: 10,
             split_bytes: 64 * 1024 * 1024,
             split_s: 600,
+            can_tx: false,
             can: CanRules::new(),
         }
     }
@@ -149,6 +154,7 @@ pub fn parse(bytes: &[u8]) -> Result<Config, ConfigError> {
             }
             "injection" => cfg.injection = on_off(value).ok_or_else(bad)?,
             "ignition" => cfg.ignition = on_off(value).ok_or_else(bad)?,
+            "can_tx" => cfg.can_tx = on_off(value).ok_or_else(bad)?,
             "battery_hz" => cfg.battery_hz = ranged(value, 0, 100).ok_or_else(bad)? as u16,
             "rtc_sync_s" => cfg.rtc_sync_s = ranged(value, 1, 3600).ok_or_else(bad)? as u16,
             "split_mib" => {

@@ -352,6 +352,53 @@ pub fn ignition_event(crank: &CrankDecoder, spark_us: u64) -> Option<IgnitionEve
     })
 }
 
+/// One spark with the coil's dwell before it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Spark {
+    /// The primary current was cut (the spark), µs.
+    pub t_us: u64,
+    /// How long the coil was energised before it, µs (0: the charging edge was not seen).
+    pub dwell_us: u16,
+}
+
+/// Turns the ignition coil's primary line into sparks with their dwell.
+///
+/// `energised = true` is the coil switched on (charging), `false` the cut that
+/// fires the plug. A cut without a charging edge (the box started mid-dwell, or
+/// the charging edge is not wired) is still a spark, with dwell 0; a dwell
+/// longer than [`CoilDecoder::MAX_DWELL_US`] is a stuck line and saturates.
+#[derive(Debug, Clone, Default)]
+pub struct CoilDecoder {
+    charging_since: Option<u64>,
+}
+
+impl CoilDecoder {
+    /// Longer than any small engine's dwell (2-5 ms); also the field's range limit.
+    pub const MAX_DWELL_US: u16 = u16::MAX;
+
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Feed an edge of the coil line. Returns the spark at the cut.
+    pub fn on_edge(&mut self, t_us: u64, energised: bool) -> Option<Spark> {
+        if energised {
+            if self.charging_since.is_none() {
+                self.charging_since = Some(t_us);
+            }
+            return None;
+        }
+        let dwell = self
+            .charging_since
+            .take()
+            .map_or(0, |start| t_us.saturating_sub(start));
+        Some(Spark {
+            t_us,
+            dwell_us: u16::try_from(dwell).unwrap_or(Self::MAX_DWELL_US),
+        })
+    }
+}
+
 /// Battery voltage measurement: a resistor divider into a 12-bit ADC.
 ///
 /// Board divider: 100 kΩ from the battery to the pin, 22 kΩ from the pin to

@@ -1,6 +1,7 @@
 //! `mb-sim`: the paper's longitudinal scooter model (Eq. 3-5) with engine, CVT, ignition and
-//! fuel, driving the real `vc-ecu` logic in closed loop over a simulated CAN bus, and writing the
-//! ride in the measurement box's log format. See README.md and docs/simulation.md.
+//! fuel, driving the real `vc-ecu` logic in closed loop over a simulated CAN bus, with the real
+//! `mb-firmware` acquisition recording the ride from the signals its pins see. See README.md
+//! and docs/simulation.md.
 //!
 //! ```no_run
 //! use mb_sim::{scenario, sim, Mode};
@@ -10,12 +11,15 @@
 //! ```
 
 pub mod analysis;
+pub mod box_inputs;
 pub mod cli;
 pub mod engine_controller;
 pub mod error;
+pub mod measurement_box;
 pub mod nodes;
 pub mod output;
 pub mod params;
+pub mod plant;
 pub mod powertrain;
 pub mod recorder;
 pub mod rider;

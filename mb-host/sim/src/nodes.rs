@@ -1,6 +1,7 @@
-//! The simulated bus nodes other than the MECU: TPS (the rider's grip), TVA (throttle valve),
-//! HMI (mode, cruise, recording) and the MB's own transmissions. Each sends real encoded
-//! `scooter-bus` frames (CRC-8, alive counters) at the DBC cycle times.
+//! The simulated bus nodes other than the MECU and the measurement box
+//! (`crate::measurement_box`): TPS (the rider's grip), TVA (throttle valve) and HMI (mode,
+//! cruise, recording). Each sends real encoded `scooter-bus` frames (CRC-8, alive counters) at
+//! the DBC cycle times.
 
 use rand::RngExt;
 use rand_pcg::Pcg64Mcg;
@@ -10,8 +11,8 @@ use scooter_bus::enums::{
     TvaRequest, TvaStatus,
 };
 use scooter_bus::messages::{
-    HmiCommand, HmiHeartbeat, HmiRtcSet, MbHeartbeat, TpsHeartbeat, TpsPosition, TvaCommand,
-    TvaHeartbeat, TvaPosition,
+    HmiCommand, HmiHeartbeat, HmiRtcSet, TpsHeartbeat, TpsPosition, TvaCommand, TvaHeartbeat,
+    TvaPosition,
 };
 use scooter_bus::Frame;
 
@@ -336,40 +337,6 @@ impl HmiNode {
     /// Unix time in us at simulation time `now_us`.
     pub fn unix_time_us(&self, now_us: u64) -> u64 {
         self.rtc_epoch_us + now_us
-    }
-}
-
-/// The measurement box's own heartbeat on the bus.
-#[derive(Debug)]
-pub struct MbNode {
-    heartbeat: Period,
-    counter: AliveCounter,
-}
-
-impl Default for MbNode {
-    fn default() -> Self {
-        Self {
-            heartbeat: Period::new(17_000, 100_000),
-            counter: AliveCounter::new(),
-        }
-    }
-}
-
-impl MbNode {
-    /// Frames due at `now_us`.
-    pub fn poll(&mut self, now_us: u64, out: &mut Vec<Frame>) {
-        if self.heartbeat.due(now_us) {
-            out.push(
-                MbHeartbeat {
-                    counter: self.counter.next_value(),
-                    node_state: NodeState::Operational,
-                    uptime_s: uptime(now_us),
-                    software_major: SW_VERSION.0,
-                    software_minor: SW_VERSION.1,
-                }
-                .encode(),
-            );
-        }
     }
 }
 

@@ -6,18 +6,13 @@ use std::fs;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-use mb_firmware::recorder::SplitPolicy;
-use mb_log::{FileHeader, FirmwareVersion};
-
 use crate::error::SimError;
+pub use crate::measurement_box::{header_template, SIM_DEVICE_ID};
 use crate::params::SimParams;
-use crate::recorder::CardRecorder;
+use crate::recorder::CardFiles;
 use crate::scenario;
 use crate::sim::{run, RunOutput, SimConfig, TraceEvent, LONG_RIDE_MB_CONFIG};
 use crate::Mode;
-
-/// Device id of the simulated measurement box ("MBSIM" + 1).
-pub const SIM_DEVICE_ID: u64 = 0x4D42_5349_4D00_0001;
 
 /// The stored road cycle's recording covers this much of the 50.4 km, m (town, country, town
 /// and part of the second country block).
@@ -45,61 +40,6 @@ pub struct SimulateRequest {
     pub trace: Option<PathBuf>,
     /// Use the paper's simulation-tuned PI set instead of the road set.
     pub pi_sim: bool,
-}
-
-/// The header's calibration fields from the host's calibration defaults (injector, fuel
-/// density, wheel), in the header's integer units.
-// mb-rides' working tree has `Calibration::to_log_header` for exactly this, not yet committed;
-// switch to it once it is, so there is one conversion.
-fn header_calibration(c: &mb_rides::calibration::Calibration) -> mb_log::Calibration {
-    let inj = &c.injector;
-    let points: Vec<mb_log::DeadTimePoint> = inj
-        .dead_time_battery_v
-        .iter()
-        .zip(&inj.dead_time_ms)
-        .take(mb_log::header::DEAD_TIME_POINTS)
-        .map(|(v, t)| mb_log::DeadTimePoint {
-            battery_mv: (v * 1000.0).round().clamp(0.0, f64::from(u16::MAX)) as u16,
-            dead_time_us: (t * 1000.0).round().clamp(0.0, f64::from(u16::MAX)) as u16,
-        })
-        .collect();
-    mb_log::Calibration {
-        injector_flow_ug_per_s: (inj.static_flow_g_per_min * 1e6 / 60.0)
-            .round()
-            .clamp(0.0, f64::from(u32::MAX)) as u32,
-        injector_ref_pressure_kpa: inj.reference_delta_p_kpa.round().clamp(0.0, 65535.0) as u16,
-        fuel_pressure_kpa: inj.delta_p_kpa.round().clamp(0.0, 65535.0) as u16,
-        fuel_density_15c_g_per_m3: (c.fuel.density_15c_kg_per_l * 1e6)
-            .round()
-            .clamp(0.0, f64::from(u32::MAX)) as u32,
-        dead_time: mb_log::DeadTimeTable::new(&points).unwrap_or_default(),
-        wheel_circumference_um: (c.vehicle.wheel_circumference_m * 1e6)
-            .round()
-            .clamp(0.0, f64::from(u32::MAX)) as u32,
-        ..Default::default()
-    }
-}
-
-/// The log-file header template of the simulated box: calibration from the host's defaults
-/// (`mb_rides::calibration`), so the report measures what the simulator injected.
-pub fn header_template() -> FileHeader {
-    let mut calibration = header_calibration(&mb_rides::calibration::Calibration::default());
-    calibration.wheel_pulses_per_rev = vc_ecu::params::ENCODER_STEPS as u16;
-    calibration.can_bitrate = scooter_bus::BITRATE;
-    FileHeader {
-        format_minor: mb_log::FORMAT_MINOR,
-        device_id: SIM_DEVICE_ID,
-        firmware: FirmwareVersion {
-            major: 0,
-            minor: 1,
-            patch: 0,
-            build: 0,
-        },
-        session: 0,
-        split: 0,
-        start: mb_log::RtcAnchor::default(),
-        calibration,
-    }
 }
 
 /// Build the run configuration of a request.
@@ -130,35 +70,19 @@ pub fn config_for(req: &SimulateRequest) -> Result<SimConfig, SimError> {
     Ok(cfg)
 }
 
-/// Run `cfg` and write its recording below `out_dir` (session `cfg.session`). Returns the run
-/// and files.
+/// Run `cfg` and write the box's recording below `out_dir` (session `cfg.session`). Returns
+/// the run and files.
 pub fn run_to_dir(cfg: &SimConfig, out_dir: &Path) -> Result<(RunOutput, Vec<PathBuf>), SimError> {
-    let mbc = cfg.mb_config();
-    let split = SplitPolicy {
-        max_bytes: mbc.split_bytes,
-        max_duration_us: u64::from(mbc.split_s) * 1_000_000,
-    };
-    let rtc_at_zero_us = i64::try_from(cfg.rtc_epoch_s)
-        .unwrap_or(0)
-        .saturating_mul(1_000_000);
-    let mut rec = CardRecorder::new(
-        out_dir,
-        header_template(),
-        cfg.mb_config_text.as_bytes(),
-        split,
-        cfg.session,
-        rtc_at_zero_us,
-    );
-    let out = run(cfg, &mut rec);
-    if rec.dropped() > 0 {
+    let mut card = CardFiles::new(out_dir);
+    let out = run(cfg, &mut card);
+    if out.summary.dropped > 0 {
         return Err(SimError::RecorderDropped {
             dir: out_dir.to_path_buf(),
-            count: rec.dropped(),
+            count: out.summary.dropped,
         });
     }
-    let end_us = (out.summary.duration_s * 1e6) as u64;
-    // The recorder's I/O errors name the file they are about.
-    let files = rec.finish(end_us).map_err(|source| SimError::Write {
+    // The card's I/O errors name the file they are about.
+    let files = card.finish().map_err(|source| SimError::Write {
         path: out_dir.to_path_buf(),
         source,
     })?;

@@ -1,20 +1,23 @@
 //! The closed loop: rider -> TPS -> CAN -> vc-ecu `Mecu` (unmodified) -> CAN -> TVA -> engine
 //! and CVT -> longitudinal dynamics -> wheel-speed edges -> `Mecu`; the original EC between the
-//! TSS selector and the ignition; the measurement box recording all of it.
+//! TSS selector and the ignition; the measurement box (the real `mb-firmware` acquisition code)
+//! recording all of it from what its pins see.
+//!
+//! [`run`] is a loop over named phases, one per component group: the rider and HMI, the bus
+//! nodes' transmissions (TPS, TVA, HMI, MECU, box), the bus delivering them, the plant
+//! ([`crate::plant`]), the wheel-speed sensors into the MECU, the engine's crank, injector and
+//! coil lines into the box, the IMU and battery into the box ([`crate::box_inputs`]), and the
+//! time series.
 //!
 //! Fixed 1 ms semi-implicit Euler step (configurable); the MECU steps every 20 ms exactly as the
 //! board's loop does; nodes send at their DBC cycle times. Everything random comes from seeded
 //! PCG streams, and nothing reads the wall clock, so a run is a pure function of its inputs.
 
-use mb_log::{
-    BatteryVoltage, CanFrame, Direction, EngineSpeed, Event, EventCode, IgnitionEvent, ImuSample,
-    InjectionPulse, Record, RecordKind,
-};
+use mb_firmware::imu::AxisMap;
 use mb_rides::fuel::FuelModel;
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use scooter_bus::enums::{DrivingModeRequest, IgnitionRelay, RecordingRequest, TssSource};
-use scooter_bus::messages::{HmiCommand, MecuState};
 use scooter_bus::Frame;
 use vc_ecu::mecu::{Inputs, Mecu, MecuConfig};
 use vc_ecu::params::{
@@ -22,19 +25,21 @@ use vc_ecu::params::{
 };
 use vc_ecu::wheel_speed::SpeedInput;
 
-use crate::engine_controller::EngineController;
+use crate::box_inputs::{
+    BatterySensor, EngineSignals, ImuSensor, PinEdge, BATTERY_SAMPLE_US, BATTERY_UPDATE_US,
+    IMU_PERIOD_US,
+};
 use crate::error::MbConfigError;
-use crate::nodes::{gauss, HmiInputs, HmiNode, MbNode, TpsNode, TvaNode};
-use crate::params::{SimParams, G};
-use crate::powertrain;
+use crate::measurement_box::{BoxSetup, MeasurementBox};
+use crate::nodes::{HmiInputs, HmiNode, TpsNode, TvaNode};
+use crate::params::SimParams;
+use crate::plant::{Plant, PlantInputs, PlantStep};
 use crate::recorder::RecordSink;
 use crate::rider::{Goal, Rider};
-use crate::scenario::{Gradient, RouteRider, Scenario};
+use crate::scenario::{RouteRider, Scenario};
 use crate::sensors::{Edge, PulseSensor};
-use crate::vehicle::{forces, VehicleState};
 use crate::Mode;
 use mb_firmware::config::Config as MbConfig;
-use mb_firmware::selection::CanId;
 
 /// Fixed epoch of the simulated RTC: 2024-04-01T08:00:00Z (no wall clock anywhere).
 pub const RTC_EPOCH_S: u64 = 1_711_958_400;
@@ -59,6 +64,11 @@ pub struct SimConfig {
     pub sample_period_us: u64,
     /// Keep the controller's input/output sequence (host-vs-target equivalence check).
     pub trace: bool,
+    /// Keep the physical truth ([`Truth`]) to check the box's records against.
+    pub keep_truth: bool,
+    /// How the box's board maps its IMU chip's axes to the vehicle's (the chip's mounting;
+    /// the board crate mounts it flat, x forward: [`AxisMap::IDENTITY`]).
+    pub imu_axes: AxisMap,
     /// UTC of monotonic 0, s since the Unix epoch.
     pub rtc_epoch_s: u64,
     /// Session number of the recording on the card (`<session>/` folder, header field).
@@ -72,13 +82,15 @@ pub struct SimConfig {
     mb_config: MbConfig,
 }
 
-/// The box's card config for simulated rides: everything at the firmware's usual rates.
+/// The box's card config for simulated rides: everything at the firmware's usual rates, and
+/// the box's own frames too, so the log holds every frame on the bus.
 pub const DEFAULT_MB_CONFIG: &str =
     "# mb-sim: measurement-box config (MBCONFIG.TXT) of simulated rides
 imu_hz = 100
 engine_every_rev = 1
 injection = on
 ignition = on
+can_tx = on
 battery_hz = 10
 rtc_sync_s = 10
 split_mib = 64
@@ -119,6 +131,8 @@ impl SimConfig {
             pi_set: PiParamSet::Road,
             sample_period_us: CONTROL_PERIOD_US,
             trace: false,
+            keep_truth: false,
+            imu_axes: AxisMap::IDENTITY,
             rtc_epoch_s: RTC_EPOCH_S,
             session: 1,
             recording_stop_at_m: None,
@@ -197,8 +211,10 @@ pub struct Summary {
     pub fuel_ml: f64,
     /// Injection pulses.
     pub injections: u64,
-    /// Records emitted.
+    /// Records the box's recorder took.
     pub records: u64,
+    /// Records the box's recorder dropped (0: the simulated card never stalls).
+    pub dropped: u64,
     /// CAN frames on the bus.
     pub frames: u64,
     /// Frames the MECU rejected (checksum, counter, length).
@@ -295,507 +311,481 @@ pub struct RunOutput {
     pub summary: Summary,
     /// Controller trace (empty unless asked for).
     pub trace: Vec<TraceEvent>,
+    /// The physical truth (empty unless asked for).
+    pub truth: Truth,
 }
 
-/// The measurement box's view: which frames it decodes for its events.
-#[derive(Debug, Default)]
-struct MbState {
-    recording: bool,
-    last_recording_request: RecordingRequest,
-    mode: Option<u8>,
-    class: Option<u8>,
+/// What the simulator knows happened physically, to check the box's records against (kept
+/// only with [`SimConfig::keep_truth`]).
+#[derive(Clone, Debug, Default)]
+pub struct Truth {
+    /// Injection pulses: true start, µs, and width, µs.
+    pub injections: Vec<(f64, f64)>,
+    /// Crank revolutions: true time of the tooth 0 that ended each, µs, and the engine speed
+    /// averaged over it, rpm.
+    pub revolutions: Vec<(f64, f64)>,
+    /// Sparks: true time, µs, advance, deg BTDC, dwell, µs.
+    pub sparks: Vec<(f64, f64, f64)>,
+    /// Attitude at each IMU sample: time, µs, roll and pitch (ISO 8855), deg, and the
+    /// longitudinal acceleration, m/s².
+    pub attitude: Vec<(u64, f64, f64, f64)>,
+    /// Every frame on the bus, at the time it was sent, µs.
+    pub frames: Vec<(u64, Frame)>,
 }
 
-/// Run a simulation, sending every record of the recording to `sink` (told when the HMI starts
-/// and stops the recording).
-pub fn run(config: &SimConfig, sink: &mut dyn RecordSink) -> RunOutput {
-    let p = &config.params;
-    let scenario = &config.scenario;
-    let step_us = p.integration.step_us.clamp(100, 10_000);
-    let dt = step_us as f64 * 1e-6;
-    let seed = config.seed;
-    let mut rng_nodes = Pcg64Mcg::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 1);
-    let mut rng_engine = Pcg64Mcg::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 2);
+/// Who put a frame on the bus (a CAN controller does not receive its own frames).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Origin {
+    Node,
+    Mecu,
+    MeasurementBox,
+}
 
-    let fuel_model = FuelModel::new(&mb_rides::calibration::Calibration::default());
-    let circumference = f64::from(WHEEL_CIRCUMFERENCE_M);
-    let sp = &p.sensors;
-    let mut sensors = [
-        PulseSensor::new(
-            SpeedInput::FrontA,
-            ENCODER_STEPS,
-            circumference,
-            sp.wss_tooth_error,
-            0.0,
-            sp.wss_jitter_us,
-            seed ^ 0xA,
-        ),
-        PulseSensor::new(
-            SpeedInput::FrontB,
-            ENCODER_STEPS,
-            circumference,
-            sp.wss_tooth_error,
-            sp.wss_b_offset_steps,
-            sp.wss_jitter_us,
-            seed ^ 0xB,
-        ),
-        PulseSensor::new(
-            SpeedInput::RearTss,
-            TSS_PULSES_PER_WHEEL_REV,
-            circumference,
-            sp.wss_tooth_error * 2.0,
-            0.21,
-            sp.wss_jitter_us * 5.0,
-            seed ^ 0xC,
-        ),
-    ];
+/// The MECU's last step outputs that act on the plant.
+#[derive(Clone, Copy, Debug)]
+struct MecuActs {
+    throttle_cmd_pct: f64,
+    tss_source: TssSource,
+    tss_emulated_hz: f64,
+    relay_closed: bool,
+    status: vc_ecu::mecu::Status,
+}
 
-    let initial_mode: scooter_bus::enums::DrivingMode = config.mode.into();
-    let mut mecu = Mecu::new(MecuConfig {
-        param_set: config.pi_set,
-        initial_mode,
-        ..MecuConfig::default()
-    });
-    let mut tps = TpsNode::new(p);
-    let mut tva = TvaNode::new(p);
-    let mut hmi = HmiNode::new(config.rtc_epoch_s);
-    let mut mb_node = MbNode::default();
-    let mut mb = MbState::default();
-    let mut ec = EngineController::new();
-    let mut rider = Rider::new(config.mode, scenario.brakes);
-    let mut route_rider = RouteRider::default();
-    let mut veh = VehicleState::default();
+/// The rider's and the HMI's inputs for one step.
+#[derive(Clone, Copy, Debug)]
+struct RiderStep {
+    grip_pct: f64,
+    brake_n: f64,
+    hmi: HmiInputs,
+}
 
-    let mut rpm = p.engine.idle_rpm;
-    let mut crank_revs = 0.0f64;
-    let mut last_rev_us = 0.0f64;
-    let mut rev_count: u64 = 0;
-    let mut battery_mv: u16 = (sp.battery_idle_v * 1000.0) as u16;
+/// The simulated world: every component, each with its own step, and what the run collects.
+struct World<'a> {
+    config: &'a SimConfig,
+    step_us: u64,
+    dt: f64,
+    rng_nodes: Pcg64Mcg,
+    rng_engine: Pcg64Mcg,
+    fuel_model: FuelModel,
+    // The rider and the HMI.
+    rider: Rider,
+    route_rider: RouteRider,
+    script_idx: usize,
+    mode_request: DrivingModeRequest,
+    recording_pressed: bool,
+    stop_pressed: bool,
+    // Bus nodes and the bus.
+    mecu: Mecu,
+    acts: MecuActs,
+    tps: TpsNode,
+    tva: TvaNode,
+    hmi: HmiNode,
+    mb: MeasurementBox,
+    bus: Vec<(Origin, Frame)>,
+    // The plant and its sensors.
+    plant: Plant,
+    last: PlantStep,
+    wheel_sensors: [PulseSensor; 3],
+    wheel_edges: Vec<Edge>,
+    engine: EngineSignals,
+    pin_edges: Vec<PinEdge>,
+    imu: ImuSensor,
+    next_imu_us: u64,
+    last_imu_us: Option<u64>,
+    battery: BatterySensor,
+    // Results.
+    out: RunOutput,
+    fuel_total_mg: f64,
+    recorded_fuel_mg: f64,
+}
 
-    let mut tss_source = TssSource::Emulated;
-    let mut tss_emulated_hz = 0.0f64;
-    let mut relay_closed = true;
-    let mut last_status = vc_ecu::mecu::Status::default();
-    let mut throttle_cmd = 0.0f64;
-    let mut anchor_x: Option<f64> = None;
-    let mut recording_pressed = false;
-    let mut last_pitch = 0.0f64;
-    let mut stop_pressed = false;
-    let mut recorded_fuel_mg = 0.0;
-    let mut out = RunOutput::default();
-    let mut summary = Summary::default();
-    let mut frames: Vec<Frame> = Vec::with_capacity(16);
-    let mut edges: Vec<Edge> = Vec::with_capacity(16);
-    let mode_request = match config.mode {
-        Mode::Original => DrivingModeRequest::Original,
-        Mode::Vc => DrivingModeRequest::VelocityControl,
-    };
-    let mut script_idx = 0usize;
-    let mbc = config.mb_config.clone();
-    let mut can_selection = mb_firmware::selection::CanSelection::new(&mbc.can).unwrap_or_default();
-    let imu_period_us = (1_000_000 / u64::from(mbc.imu_hz.max(1))).max(step_us) / step_us * step_us;
-    // Update (and log) the battery at the configured rate (every 100 ms when it is not logged);
-    // periods are rounded to the solver step.
-    let battery_update_us = if mbc.battery_hz > 0 {
-        (1_000_000 / u64::from(mbc.battery_hz)).max(step_us) / step_us * step_us
-    } else {
-        100_000
-    };
-    let rtc_period_us = u64::from(mbc.rtc_sync_s.max(1)) * 1_000_000;
-    let engine_every = u64::from(mbc.engine_every_rev);
-    let duration_us = (scenario.duration_s * 1e6) as u64;
-    let t0_us = (scenario.t0_s * 1e6) as u64;
-    let mut fuel_total_mg = 0.0;
-    let mut end_us = duration_us;
+impl<'a> World<'a> {
+    fn new(config: &'a SimConfig) -> Self {
+        let p = &config.params;
+        let seed = config.seed;
+        let step_us = p.integration.step_us.clamp(100, 10_000);
+        let circumference = f64::from(WHEEL_CIRCUMFERENCE_M);
+        let sp = &p.sensors;
+        let wheel_sensors = [
+            PulseSensor::new(
+                SpeedInput::FrontA,
+                ENCODER_STEPS,
+                circumference,
+                sp.wss_tooth_error,
+                0.0,
+                sp.wss_jitter_us,
+                seed ^ 0xA,
+            ),
+            PulseSensor::new(
+                SpeedInput::FrontB,
+                ENCODER_STEPS,
+                circumference,
+                sp.wss_tooth_error,
+                sp.wss_b_offset_steps,
+                sp.wss_jitter_us,
+                seed ^ 0xB,
+            ),
+            PulseSensor::new(
+                SpeedInput::RearTss,
+                TSS_PULSES_PER_WHEEL_REV,
+                circumference,
+                sp.wss_tooth_error * 2.0,
+                0.21,
+                sp.wss_jitter_us * 5.0,
+                seed ^ 0xC,
+            ),
+        ];
+        let mecu = Mecu::new(MecuConfig {
+            param_set: config.pi_set,
+            initial_mode: config.mode.into(),
+            ..MecuConfig::default()
+        });
+        let mb = MeasurementBox::new(&BoxSetup {
+            config_text: &config.mb_config_text,
+            session: config.session,
+            rtc_epoch_s: config.rtc_epoch_s,
+            imu_axes: config.imu_axes,
+        });
+        Self {
+            config,
+            step_us,
+            dt: step_us as f64 * 1e-6,
+            rng_nodes: Pcg64Mcg::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 1),
+            rng_engine: Pcg64Mcg::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 2),
+            fuel_model: FuelModel::new(&mb_rides::calibration::Calibration::default()),
+            rider: Rider::new(config.mode, config.scenario.brakes),
+            route_rider: RouteRider::default(),
+            script_idx: 0,
+            mode_request: match config.mode {
+                Mode::Original => DrivingModeRequest::Original,
+                Mode::Vc => DrivingModeRequest::VelocityControl,
+            },
+            recording_pressed: false,
+            stop_pressed: false,
+            mecu,
+            acts: MecuActs {
+                throttle_cmd_pct: 0.0,
+                tss_source: TssSource::Emulated,
+                tss_emulated_hz: 0.0,
+                relay_closed: true,
+                status: vc_ecu::mecu::Status::default(),
+            },
+            tps: TpsNode::new(p),
+            tva: TvaNode::new(p),
+            hmi: HmiNode::new(config.rtc_epoch_s),
+            mb,
+            bus: Vec::with_capacity(16),
+            plant: Plant::new(p),
+            last: PlantStep::default(),
+            wheel_sensors,
+            wheel_edges: Vec::with_capacity(16),
+            engine: EngineSignals::default(),
+            pin_edges: Vec::with_capacity(16),
+            imu: ImuSensor::new(config.imu_axes, sp, seed ^ 0x1D),
+            next_imu_us: 0,
+            last_imu_us: None,
+            battery: BatterySensor::new(sp.battery_idle_v),
+            out: RunOutput::default(),
+            fuel_total_mg: 0.0,
+            recorded_fuel_mg: 0.0,
+        }
+    }
 
-    let mut t_us: u64 = 0;
-    while t_us < duration_us {
+    /// The rider's grip and brake and the HMI buttons; `None` once a route is finished and the
+    /// scooter stands.
+    fn rider_phase(&mut self, t_us: u64) -> Option<RiderStep> {
+        let scenario = &self.config.scenario;
         let t_s = t_us as f64 * 1e-6;
-        let v_kmh = veh.v_ms * 3.6;
-
-        // Rider and HMI.
+        let v_kmh = self.plant.v_kmh();
+        let x_m = self.plant.veh.x_m;
         let goal = match &scenario.route {
             Some(route) => {
-                let g = route_rider.goal(route, t_s, veh.x_m, v_kmh);
-                if route_rider.finished() && v_kmh < 0.01 {
-                    end_us = t_us;
-                    break;
+                let g = self.route_rider.goal(route, t_s, x_m, v_kmh);
+                if self.route_rider.finished() && v_kmh < 0.01 {
+                    return None;
                 }
                 g
             }
             None => {
                 while scenario
                     .script
-                    .get(script_idx + 1)
+                    .get(self.script_idx + 1)
                     .is_some_and(|(ts, _)| *ts <= t_s)
                 {
-                    script_idx += 1;
+                    self.script_idx += 1;
                 }
                 scenario
                     .script
-                    .get(script_idx)
+                    .get(self.script_idx)
                     .map_or(Goal::Stop, |(_, g)| *g)
             }
         };
-        let r = rider.step(p, goal, v_kmh, dt);
-        let grip_pct = r.grip_pct;
-        let brake_n = r.brake_n;
-        let mut hmi_inputs = HmiInputs {
-            mode: mode_request,
-            brake: brake_n > 0.0,
+        let r = self.rider.step(&self.config.params, goal, v_kmh, self.dt);
+        let mut hmi = HmiInputs {
+            mode: self.mode_request,
+            brake: r.brake_n > 0.0,
             ..HmiInputs::default()
         };
-        if !recording_pressed && t_s >= RECORDING_START_S {
-            recording_pressed = true;
-            hmi_inputs.recording = RecordingRequest::Start;
+        if !self.recording_pressed && t_s >= RECORDING_START_S {
+            self.recording_pressed = true;
+            hmi.recording = RecordingRequest::Start;
         }
-        if !stop_pressed && config.recording_stop_at_m.is_some_and(|m| veh.x_m >= m) {
-            stop_pressed = true;
-            hmi_inputs.recording = RecordingRequest::Stop;
+        if !self.stop_pressed && self.config.recording_stop_at_m.is_some_and(|m| x_m >= m) {
+            self.stop_pressed = true;
+            hmi.recording = RecordingRequest::Stop;
         }
+        Some(RiderStep {
+            grip_pct: r.grip_pct,
+            brake_n: r.brake_n,
+            hmi,
+        })
+    }
 
-        // Bus traffic due now.
-        frames.clear();
-        tps.poll(t_us, grip_pct, &mut rng_nodes, &mut frames);
-        tva.poll(t_us, &mut rng_nodes, &mut frames);
-        hmi.poll(t_us, &hmi_inputs, &mut frames);
-        mb_node.poll(t_us, &mut frames);
-        let node_frames = frames.len();
+    /// Every node's frames due now: TPS, TVA, HMI, the MECU's control step (every 20 ms) and
+    /// the box's poll.
+    fn nodes_phase(&mut self, t_us: u64, rider: &RiderStep, sink: &mut dyn RecordSink) {
+        let mut frames = Vec::with_capacity(8);
+        self.tps
+            .poll(t_us, rider.grip_pct, &mut self.rng_nodes, &mut frames);
+        self.tva.poll(t_us, &mut self.rng_nodes, &mut frames);
+        self.hmi.poll(t_us, &rider.hmi, &mut frames);
+        self.bus.clear();
+        self.bus.extend(frames.drain(..).map(|f| (Origin::Node, f)));
         if t_us % CONTROL_PERIOD_US == 0 {
-            let outputs = mecu.step(t_us, &Inputs::default());
-            throttle_cmd = f64::from(outputs.throttle_pct);
-            tss_source = outputs.tss_source;
-            tss_emulated_hz = f64::from(outputs.tss_emulated_hz);
-            relay_closed = outputs.ignition_relay == IgnitionRelay::Closed;
-            last_status = outputs.status;
-            if config.trace {
-                out.trace.push(TraceEvent::Step {
-                    t_us,
-                    throttle_pct: outputs.throttle_pct,
-                    emulated: outputs.tss_source == TssSource::Emulated,
-                    tss_hz: outputs.tss_emulated_hz,
-                    v_kmh: outputs.status.speed.v_kmh,
-                    v_set_kmh: outputs.status.v_set_kmh,
-                });
-            }
-            frames.extend(outputs.frames.iter().copied());
+            self.mecu_step(t_us);
         }
-        for (i, frame) in frames.iter().enumerate() {
-            summary.frames += 1;
-            // The MECU does not receive its own frames.
-            if i < node_frames {
-                if config.trace {
-                    out.trace.push(TraceEvent::Frame {
+        self.mb.poll(sink, t_us, &mut frames);
+        self.bus
+            .extend(frames.drain(..).map(|f| (Origin::MeasurementBox, f)));
+    }
+
+    fn mecu_step(&mut self, t_us: u64) {
+        let outputs = self.mecu.step(t_us, &Inputs::default());
+        self.acts = MecuActs {
+            throttle_cmd_pct: f64::from(outputs.throttle_pct),
+            tss_source: outputs.tss_source,
+            tss_emulated_hz: f64::from(outputs.tss_emulated_hz),
+            relay_closed: outputs.ignition_relay == IgnitionRelay::Closed,
+            status: outputs.status,
+        };
+        if self.config.trace {
+            self.out.trace.push(TraceEvent::Step {
+                t_us,
+                throttle_pct: outputs.throttle_pct,
+                emulated: outputs.tss_source == TssSource::Emulated,
+                tss_hz: outputs.tss_emulated_hz,
+                v_kmh: outputs.status.speed.v_kmh,
+                v_set_kmh: outputs.status.v_set_kmh,
+            });
+        }
+        self.bus
+            .extend(outputs.frames.iter().map(|f| (Origin::Mecu, *f)));
+    }
+
+    /// The bus delivers this step's frames to every node but their sender.
+    fn bus_phase(&mut self, t_us: u64, sink: &mut dyn RecordSink) {
+        for (origin, frame) in &self.bus {
+            self.out.summary.frames += 1;
+            if self.config.keep_truth {
+                self.out.truth.frames.push((t_us, *frame));
+            }
+            if *origin != Origin::Mecu {
+                if self.config.trace {
+                    self.out.trace.push(TraceEvent::Frame {
                         t_us,
                         frame: *frame,
                     });
                 }
                 if let vc_ecu::can_protocol::RxOutcome::Rejected(_) =
-                    mecu.on_frame(t_us, frame.id, frame.payload())
+                    self.mecu.on_frame(t_us, frame.id, frame.payload())
                 {
-                    summary.mecu_rejected += 1;
+                    self.out.summary.mecu_rejected += 1;
                 }
             }
-            tva.on_frame(t_us, frame);
-            let was_recording = mb.recording;
-            mb_observe(&mut mb, t_us, frame, sink, &mut summary);
-            if mb.recording && !was_recording {
-                can_selection.reset();
-            }
-            if mb.recording && can_selection.keep(CanId::standard(u32::from(frame.id)), t_us) {
-                let direction = if frame.id == scooter_bus::messages::MbHeartbeat::ID {
-                    Direction::Tx
-                } else {
-                    Direction::Rx
-                };
-                if let Some(can) =
-                    CanFrame::new(u32::from(frame.id), false, frame.payload(), direction)
-                {
-                    emit(
-                        sink,
-                        &mb,
-                        &mut summary,
-                        Record::new(t_us, RecordKind::Can(can)),
-                    );
-                }
+            self.tva.on_frame(t_us, frame);
+            if *origin != Origin::MeasurementBox {
+                self.mb.on_frame(sink, t_us, frame);
             }
         }
+    }
 
-        // Physics over (t, t + dt].
-        tva.step(t_us, dt);
-        let throttle = tva.position_pct() / 100.0;
-        let tss_hz = match tss_source {
-            TssSource::Emulated => tss_emulated_hz,
-            TssSource::Original => p.ignition.ec_tss_hz_per_kmh * v_kmh,
+    /// Throttle valve mechanics, then the plant over `(t, t + dt]`.
+    fn plant_phase(&mut self, t_us: u64, rider: &RiderStep) {
+        let config = self.config;
+        self.tva.step(t_us, self.dt);
+        let inputs = PlantInputs {
+            t_s: t_us as f64 * 1e-6,
+            throttle: self.tva.position_pct() / 100.0,
+            tss_source: self.acts.tss_source,
+            tss_emulated_hz: self.acts.tss_emulated_hz,
+            relay_closed: self.acts.relay_closed,
+            brake_n: rider.brake_n,
         };
-        ec.step(p, tss_hz, dt);
-        let rpm_target = if relay_closed {
-            powertrain::target_rpm(p, v_kmh, throttle)
-        } else {
-            0.0
-        };
-        let tau = p.cvt.rpm_time_constant_s;
-        rpm += (if tau > 0.0 { (dt / tau).min(1.0) } else { 1.0 }) * (rpm_target - rpm);
-        let advance_deg = ec.advance_deg(p, rpm);
-        let pt = if relay_closed && rpm > 100.0 {
-            powertrain::evaluate(p, veh.v_ms, throttle, rpm, advance_deg)
-        } else {
-            powertrain::PowertrainOutput::default()
-        };
-        let gradient_pct = match &scenario.gradient {
-            Gradient::Distance(road) => road.gradient_percent(veh.x_m),
-            Gradient::Anchored {
-                t_s: at,
-                before_pct,
-                profile,
-            } => {
-                if t_s >= *at && anchor_x.is_none() {
-                    anchor_x = Some(veh.x_m);
-                }
-                match anchor_x {
-                    Some(ax) => profile.gradient_percent(veh.x_m - ax),
-                    None => *before_pct,
-                }
-            }
-        };
-        let gradient_pct = gradient_pct + p.road.gradient_pct(veh.x_m);
-        let angle = (gradient_pct / 100.0).atan();
-        let f = forces(p, veh.v_ms, angle, pt.wheel_force_n, brake_n);
-        let x0 = veh.x_m;
-        let a_prev = veh.a_ms2;
-        veh.step(p, &f, dt);
-        if mb.recording {
-            summary.recorded_distance_m += veh.x_m - x0;
+        self.last = self
+            .plant
+            .step(&config.params, &config.scenario, &inputs, self.dt);
+        let s = &mut self.out.summary;
+        if self.mb.is_recording() {
+            s.recorded_distance_m += self.plant.veh.x_m - self.last.x0_m;
         }
-        summary.v_max_kmh = summary.v_max_kmh.max(veh.v_ms * 3.6);
+        s.v_max_kmh = s.v_max_kmh.max(self.plant.v_kmh());
+    }
 
-        let t0f = t_us as f64;
-        let t1f = (t_us + step_us) as f64;
-        edges.clear();
-        for s in sensors.iter_mut() {
-            s.advance(t0f, x0, t1f, veh.x_m, &mut edges);
-        }
-        edges.sort_by_key(|e| e.now_us);
-        for e in &edges {
-            mecu.on_wheel_edge(e.now_us, e.input, e.capture_ticks);
-            if config.trace {
-                out.trace.push(TraceEvent::Edge(*e));
-            }
-        }
-
-        // Engine events: a revolution record each turn, injection and ignition each cycle.
-        if rpm > 100.0 {
-            let revs_before = crank_revs;
-            crank_revs += rpm / 60.0 * dt;
-            let mut next = revs_before.floor() + 1.0;
-            while next <= crank_revs {
-                let frac = (next - revs_before) / (crank_revs - revs_before);
-                let te = t0f + frac * (t1f - t0f);
-                let period = (te - last_rev_us).round().clamp(0.0, f64::from(u32::MAX));
-                last_rev_us = te;
-                rev_count += 1;
-                let te_us = te.round() as u64;
-                if mb.recording && engine_every > 0 && rev_count % engine_every == 0 {
-                    let rec = RecordKind::EngineSpeed(EngineSpeed {
-                        rev_period_us: period as u32,
-                    });
-                    emit(sink, &mb, &mut summary, Record::new(te_us, rec));
-                }
-                if rev_count % 2 == 0 {
-                    // One four-stroke cycle: injection for this cycle's charge, then the spark.
-                    let battery_v = f64::from(battery_mv) / 1000.0;
-                    let width = fuel_model
-                        .pulse_width_us_for_mass(pt.fuel_mg, battery_v)
-                        .round()
-                        .clamp(0.0, 1e6);
-                    let injected = fuel_model.mass_mg(width, battery_v);
-                    summary.injections += 1;
-                    summary.fuel_mg += injected;
-                    summary.fuel_model_mg += pt.fuel_mg;
-                    fuel_total_mg += injected;
-                    if mb.recording {
-                        recorded_fuel_mg += injected;
-                    }
-                    if mb.recording && mbc.injection {
-                        let inj = RecordKind::Injection(InjectionPulse {
-                            width_us: width as u32,
-                        });
-                        emit(sink, &mb, &mut summary, Record::new(te_us, inj));
-                    }
-                    if mb.recording && mbc.ignition {
-                        let ign = RecordKind::Ignition(IgnitionEvent {
-                            advance_ddeg: (advance_deg * 10.0).round().clamp(-1800.0, 1800.0)
-                                as i16,
-                            dwell_us: 0,
-                        });
-                        let spark_us =
-                            te_us + (60.0e6 / rpm.max(1.0) * (1.0 - advance_deg / 360.0)) as u64;
-                        emit(sink, &mb, &mut summary, Record::new(spark_us, ign));
-                    }
-                }
-                next += 1.0;
-            }
-        }
-
-        // IMU, battery and RTC sync at the configured rates.
-        if t_us % imu_period_us == 0 && mb.recording {
-            let pitch = -angle; // nose down positive on a downhill
-            let a = veh.a_ms2;
-            let ax = a + G * (-pitch).sin() + gauss(&mut rng_engine, sp.imu_accel_noise);
-            let az = G * pitch.cos() + gauss(&mut rng_engine, sp.imu_accel_noise);
-            let ay = gauss(&mut rng_engine, sp.imu_accel_noise);
-            // Pitch rate (ISO 8855 y axis) from the change of the road angle since the last sample.
-            let pitch_rate_dps = (pitch - last_pitch).to_degrees() / (imu_period_us as f64 * 1e-6);
-            last_pitch = pitch;
-            let gyro_y = pitch_rate_dps + gauss(&mut rng_engine, sp.imu_gyro_noise);
-            let c = |v: f64| (v * 100.0).round().clamp(-32768.0, 32767.0) as i16;
-            let d = |v: f64| (v * 10.0).round().clamp(-32768.0, 32767.0) as i16;
-            let imu = ImuSample {
-                accel_cms2: [c(ax), c(ay), c(az)],
-                gyro_ddps: [
-                    d(gauss(&mut rng_engine, sp.imu_gyro_noise)),
-                    d(gyro_y),
-                    d(gauss(&mut rng_engine, sp.imu_gyro_noise)),
-                ],
-                roll_cdeg: 0,
-                pitch_cdeg: (pitch.to_degrees() * 100.0)
-                    .round()
-                    .clamp(-32768.0, 32767.0) as i16,
-                long_accel_cms2: c(0.5 * (a + a_prev)),
-            };
-            emit(
-                sink,
-                &mb,
-                &mut summary,
-                Record::new(t_us, RecordKind::Imu(imu)),
+    /// Wheel-speed edges of the step into the MECU's input capture.
+    fn wheel_sensor_phase(&mut self, t_us: u64) {
+        let (t0, t1) = (t_us as f64, (t_us + self.step_us) as f64);
+        self.wheel_edges.clear();
+        for s in self.wheel_sensors.iter_mut() {
+            s.advance(
+                t0,
+                self.last.x0_m,
+                t1,
+                self.plant.veh.x_m,
+                &mut self.wheel_edges,
             );
         }
-        // The battery voltage the injection uses is the one the box logs (same update
-        // instants), so the host's dead-time correction sees what the injector saw.
-        if t_us % battery_update_us == 0 {
-            let run_share = ((rpm - p.engine.idle_rpm) / 2000.0).clamp(0.0, 1.0);
-            let v = sp.battery_idle_v
-                + (sp.battery_running_v - sp.battery_idle_v) * run_share
-                + gauss(&mut rng_engine, sp.battery_noise_v);
-            battery_mv = (v * 1000.0).round().clamp(0.0, 65535.0) as u16;
-            if mb.recording && mbc.battery_hz > 0 {
-                emit(
-                    sink,
-                    &mb,
-                    &mut summary,
-                    Record::new(
-                        t_us,
-                        RecordKind::Battery(BatteryVoltage {
-                            millivolts: battery_mv,
-                        }),
-                    ),
-                );
+        self.wheel_edges.sort_by_key(|e| e.now_us);
+        for e in &self.wheel_edges {
+            self.mecu.on_wheel_edge(e.now_us, e.input, e.capture_ticks);
+            if self.config.trace {
+                self.out.trace.push(TraceEvent::Edge(*e));
             }
         }
-        if t_us % rtc_period_us == 0 && mb.recording {
-            let unix_us = i64::try_from(hmi.unix_time_us(t_us)).unwrap_or(i64::MAX);
-            let rec = RecordKind::RtcSync(mb_log::RtcSync {
-                unix_us,
-                source: mb_log::rtc_source::BOX_RTC,
-            });
-            emit(sink, &mb, &mut summary, Record::new(t_us, rec));
-        }
+    }
 
-        if config.sample_period_us > 0 && t_us % config.sample_period_us == 0 {
-            out.samples.push(Sample {
-                t_s: (t_us as f64 - t0_us as f64) * 1e-6,
-                x_m: veh.x_m,
-                v_kmh: veh.v_ms * 3.6,
-                v_meas_kmh: f64::from(last_status.speed.v_kmh),
-                v_set_kmh: f64::from(last_status.v_set_kmh),
-                grip_pct,
-                throttle_cmd_pct: throttle_cmd,
-                throttle_pct: tva.position_pct(),
-                rpm,
-                advance_deg,
-                retard_deg: ec.retard_deg(),
-                ec_speed_kmh: ec.speed_kmh(),
-                fuel_mg_per_cycle: pt.fuel_mg,
-                fuel_total_mg,
-                gradient_pct,
-                drive_n: pt.wheel_force_n,
-                brake_n,
-                charge_fraction: pt.charge_fraction,
-            });
+    /// Crank, injector and coil edges of the step into the box; the fuel the injector
+    /// delivered.
+    fn engine_phase(&mut self, t_us: u64, sink: &mut dyn RecordSink) {
+        let (t0, t1) = (t_us as f64, (t_us + self.step_us) as f64);
+        let battery_v = self.battery.volts();
+        let fuel_mg = self.last.pt.fuel_mg;
+        let model = &self.fuel_model;
+        self.pin_edges.clear();
+        let step = self.engine.step(
+            t0,
+            t1,
+            self.plant.rpm,
+            self.last.advance_deg,
+            || {
+                model
+                    .pulse_width_us_for_mass(fuel_mg, battery_v)
+                    .clamp(0.0, 1e6)
+            },
+            &mut self.pin_edges,
+        );
+        self.mb.on_edges(sink, &self.pin_edges);
+        if let Some((t_open, width)) = step.injection {
+            let injected = model.mass_mg(width, battery_v);
+            let s = &mut self.out.summary;
+            s.injections += 1;
+            s.fuel_mg += injected;
+            s.fuel_model_mg += fuel_mg;
+            self.fuel_total_mg += injected;
+            if self.mb.is_recording() {
+                self.recorded_fuel_mg += injected;
+            }
+            if self.config.keep_truth {
+                self.out.truth.injections.push((t_open, width));
+            }
         }
-        t_us += step_us;
+        if self.config.keep_truth {
+            let truth = &mut self.out.truth;
+            truth.sparks.extend(step.spark);
+            truth.revolutions.extend(step.revolution);
+        }
     }
-    if mb.recording {
-        sink.recording(false, end_us.min(t_us));
+
+    /// IMU samples at the chip's output rate; the battery's charging voltage and the box's ADC.
+    fn box_sensor_phase(&mut self, t_us: u64, sink: &mut dyn RecordSink) {
+        if t_us >= self.next_imu_us {
+            self.next_imu_us = t_us + IMU_PERIOD_US;
+            let dt_s = self
+                .last_imu_us
+                .map_or(0.0, |last| (t_us - last) as f64 * 1e-6);
+            self.last_imu_us = Some(t_us);
+            let pitch = -self.last.angle_rad; // nose down positive on a downhill
+            let a = self.plant.veh.a_ms2;
+            let chip = self.imu.sample(a, pitch, dt_s);
+            self.mb.on_imu(sink, t_us, &chip);
+            if self.config.keep_truth {
+                self.out
+                    .truth
+                    .attitude
+                    .push((t_us, 0.0, pitch.to_degrees(), a));
+            }
+        }
+        let sp = &self.config.params.sensors;
+        if t_us % BATTERY_UPDATE_US == 0 {
+            let idle = self.config.params.engine.idle_rpm;
+            let run_share = (self.plant.rpm - idle) / 2000.0;
+            self.battery.update(sp, run_share, &mut self.rng_engine);
+        }
+        if t_us % BATTERY_SAMPLE_US == 0 {
+            self.mb.on_battery(sink, t_us, self.battery.adc_counts());
+        }
     }
-    summary.duration_s = end_us.min(t_us) as f64 * 1e-6;
-    summary.distance_m = veh.x_m;
-    summary.fuel_ml = fuel_model.mass_to_volume_ul(summary.fuel_mg) / 1000.0;
-    summary.recorded_fuel_ml = fuel_model.mass_to_volume_ul(recorded_fuel_mg) / 1000.0;
-    out.summary = summary;
-    out
+
+    /// The time-series sample due now.
+    fn sample_phase(&mut self, t_us: u64, rider: &RiderStep) {
+        let period = self.config.sample_period_us;
+        if period == 0 || t_us % period != 0 {
+            return;
+        }
+        let t0_us = (self.config.scenario.t0_s * 1e6) as u64;
+        let (plant, last, acts) = (&self.plant, &self.last, &self.acts);
+        self.out.samples.push(Sample {
+            t_s: (t_us as f64 - t0_us as f64) * 1e-6,
+            x_m: plant.veh.x_m,
+            v_kmh: plant.v_kmh(),
+            v_meas_kmh: f64::from(acts.status.speed.v_kmh),
+            v_set_kmh: f64::from(acts.status.v_set_kmh),
+            grip_pct: rider.grip_pct,
+            throttle_cmd_pct: acts.throttle_cmd_pct,
+            throttle_pct: self.tva.position_pct(),
+            rpm: plant.rpm,
+            advance_deg: last.advance_deg,
+            retard_deg: plant.ec.retard_deg(),
+            ec_speed_kmh: plant.ec.speed_kmh(),
+            fuel_mg_per_cycle: last.pt.fuel_mg,
+            fuel_total_mg: self.fuel_total_mg,
+            gradient_pct: last.gradient_pct,
+            drive_n: last.pt.wheel_force_n,
+            brake_n: rider.brake_n,
+            charge_fraction: last.pt.charge_fraction,
+        });
+    }
+
+    /// The ride ends at `end_us`: the box closes its recording; the totals.
+    fn finish(mut self, end_us: u64, sink: &mut dyn RecordSink) -> RunOutput {
+        self.mb.finish(sink, end_us);
+        let s = &mut self.out.summary;
+        s.duration_s = end_us as f64 * 1e-6;
+        s.distance_m = self.plant.veh.x_m;
+        s.fuel_ml = self.fuel_model.mass_to_volume_ul(s.fuel_mg) / 1000.0;
+        s.recorded_fuel_ml = self.fuel_model.mass_to_volume_ul(self.recorded_fuel_mg) / 1000.0;
+        s.records = self.mb.records();
+        s.dropped = self.mb.dropped();
+        self.out
+    }
 }
 
-fn emit(sink: &mut dyn RecordSink, mb: &MbState, summary: &mut Summary, record: Record) {
-    if mb.recording {
-        summary.records += 1;
-        sink.record(record);
+/// Run a simulation; the measurement box's card blocks go to `sink`.
+pub fn run(config: &SimConfig, sink: &mut dyn RecordSink) -> RunOutput {
+    let mut world = World::new(config);
+    let duration_us = (config.scenario.duration_s * 1e6) as u64;
+    let mut t_us: u64 = 0;
+    while t_us < duration_us {
+        let Some(rider) = world.rider_phase(t_us) else {
+            break;
+        };
+        world.nodes_phase(t_us, &rider, sink);
+        world.bus_phase(t_us, sink);
+        world.plant_phase(t_us, &rider);
+        world.wheel_sensor_phase(t_us);
+        world.engine_phase(t_us, sink);
+        world.box_sensor_phase(t_us, sink);
+        world.sample_phase(t_us, &rider);
+        t_us += world.step_us;
     }
-}
-
-/// The MB decodes HMI commands (recording start/stop) and the MECU state (mode, fail-safe) to
-/// log events.
-fn mb_observe(
-    mb: &mut MbState,
-    t_us: u64,
-    frame: &Frame,
-    sink: &mut dyn RecordSink,
-    summary: &mut Summary,
-) {
-    if frame.id == HmiCommand::ID {
-        if let Ok(cmd) = HmiCommand::decode(frame.payload()) {
-            let req = cmd.recording_request;
-            if mb.last_recording_request == RecordingRequest::None {
-                match req {
-                    // The recorder logs the start/stop events itself.
-                    RecordingRequest::Start if !mb.recording => {
-                        sink.recording(true, t_us);
-                        mb.recording = true;
-                        mb.mode = None;
-                        mb.class = None;
-                    }
-                    RecordingRequest::Stop if mb.recording => {
-                        mb.recording = false;
-                        sink.recording(false, t_us);
-                    }
-                    _ => {}
-                }
-            }
-            mb.last_recording_request = req;
-        }
-    } else if frame.id == MecuState::ID {
-        if let Ok(state) = MecuState::decode(frame.payload()) {
-            let mode = state.driving_mode.raw();
-            if mb.mode != Some(mode) {
-                let ev = Event {
-                    code: EventCode::ModeChange,
-                    arg0: u32::from(mode),
-                    arg1: u32::from(mb.mode.unwrap_or(0)),
-                };
-                emit(sink, mb, summary, Record::new(t_us, RecordKind::Event(ev)));
-                mb.mode = Some(mode);
-            }
-            let class = state.fail_safe_class.raw();
-            if mb.class != Some(class) {
-                let bits = u32::from(state.active_errors.bits());
-                let ev = Event {
-                    code: EventCode::FailSafe,
-                    arg0: u32::from(class),
-                    arg1: bits,
-                };
-                emit(sink, mb, summary, Record::new(t_us, RecordKind::Event(ev)));
-                mb.class = Some(class);
-            }
-        }
-    }
+    world.finish(t_us, sink)
 }
