@@ -8,6 +8,8 @@ use mb_rides::Outcome;
 use vc_ecu::params::PiParamSet;
 
 use crate::error::SimError;
+use crate::fault_table;
+use crate::faults::FaultSpec;
 use crate::output::{simulate, SimulateRequest};
 use crate::params::SimParams;
 use crate::robustness::{self, Matrix, RobustnessOptions};
@@ -53,6 +55,20 @@ pub struct SimulateArgs {
     /// Use the paper's simulation-tuned PI parameters instead of the road-tuned ones.
     #[arg(long)]
     pub pi_sim: bool,
+    /// Inject a fault or attack, KIND[@START_S[+DURATION_S]][:ARG] (repeatable): from START_S
+    /// after power-up (default 0) for DURATION_S (default: to the end). Faults: tps-disagree[:PCT],
+    /// tps-silent, tva-silent, hmi-silent, tva-stuck[:PCT], tva-slow[:FACTOR], wss-disagree,
+    /// wss-loss, tss-loss, can-corrupt[:SHARE], bus-off. Attacks: spoof-tps[:PCT],
+    /// spoof-tva[:PCT], replay[:SECONDS], flood, fuzz[:FRAMES_PER_S]. E.g.
+    /// `--fault spoof-tva@30:100 --fault can-corrupt@10+5:0.1`; docs/safety.md says what each
+    /// does and what the MECU does about it.
+    #[arg(long = "fault", value_name = "KIND[@START_S[+DURATION_S]][:ARG]",
+          value_parser = clap::builder::ValueParser::new(parse_fault))]
+    pub faults: Vec<FaultSpec>,
+}
+
+fn parse_fault(text: &str) -> Result<FaultSpec, crate::faults::FaultSpecError> {
+    text.parse()
 }
 
 /// Subcommands of `mb-host simulate`.
@@ -64,6 +80,43 @@ pub enum SimulateCommand {
     /// the case that set it, and fails (exit status 1) when the controller requirement does not
     /// hold over the whole matrix.
     Robustness(RobustnessArgs),
+    /// Every fault and attack (see `--fault`), one run each: S1 in velocity control, the
+    /// fault from 30 s (at the limit) to the end. Prints the table of docs/safety.md
+    /// (detection time, class, error IDs, action, highest speed after) and fails (exit status
+    /// 1) when a row exceeds 46 km/h or is detected later than its documented bound.
+    Faults(FaultsArgs),
+}
+
+/// Arguments of `mb-host simulate faults`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct FaultsArgs {
+    /// Seed of every random stream.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// `simulate faults`: run every kind, print the table, fail on a violated row.
+pub fn run_fault_table(args: FaultsArgs) -> Result<Outcome, SimError> {
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    let outcomes = fault_table::run_all(args.seed, threads);
+    print!("{}", fault_table::table(&outcomes));
+    let violations: Vec<String> = outcomes.iter().filter_map(fault_table::violation).collect();
+    for v in &violations {
+        println!("  {v}");
+    }
+    if violations.is_empty() {
+        Ok(Outcome::Complete)
+    } else {
+        Err(SimError::FaultRequirementFailed {
+            violations: violations.len(),
+            runs: outcomes.len(),
+        })
+    }
 }
 
 /// Arguments of `mb-host simulate robustness`. The default is the full matrix (10 seeds x
@@ -106,8 +159,10 @@ pub struct RobustnessArgs {
 /// Run the command; prints a summary on stdout. A simulation loses no data, so the outcome is
 /// always [`Outcome::Complete`].
 pub fn run_simulate(args: SimulateArgs) -> Result<Outcome, SimError> {
-    if let Some(SimulateCommand::Robustness(r)) = args.command {
-        return run_robustness(r);
+    match args.command {
+        Some(SimulateCommand::Robustness(r)) => return run_robustness(r),
+        Some(SimulateCommand::Faults(f)) => return run_fault_table(f),
+        None => {}
     }
     // clap requires both without a subcommand.
     let (Some(scenario), Some(out_dir)) = (args.scenario, args.out) else {
@@ -124,6 +179,7 @@ pub fn run_simulate(args: SimulateArgs) -> Result<Outcome, SimError> {
         mb_config: args.mb_config,
         trace: args.trace,
         pi_sim: args.pi_sim,
+        faults: args.faults,
     };
     println!("{}", simulate(&req)?);
     Ok(Outcome::Complete)

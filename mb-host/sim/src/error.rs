@@ -45,6 +45,9 @@ pub enum SimError {
     /// `simulate robustness`: the controller requirement does not hold over the matrix.
     #[error("the controller requirement fails {violations} times over {cases} cases")]
     RequirementFailed { violations: usize, cases: usize },
+    /// `simulate faults`: rows that exceed the speed bound or their detection bound.
+    #[error("{violations} of {runs} fault and attack runs fail their requirement")]
+    FaultRequirementFailed { violations: usize, runs: usize },
     /// The simulated card recorder had to drop records (its queue overflowed).
     #[error("the recorder dropped {count} records writing below {}", dir.display())]
     RecorderDropped { dir: PathBuf, count: u64 },
@@ -90,6 +93,7 @@ mod tests {
             mb_config: None,
             trace: None,
             pi_sim: false,
+            faults: Vec::new(),
         }
     }
 

@@ -15,6 +15,8 @@ pub mod box_inputs;
 pub mod cli;
 pub mod engine_controller;
 pub mod error;
+pub mod fault_table;
+pub mod faults;
 pub mod measurement_box;
 pub mod nodes;
 pub mod output;

@@ -3,6 +3,7 @@
 //! cruise, recording). Each sends real encoded `scooter-bus` frames (CRC-8, alive counters) at
 //! the DBC cycle times.
 
+use crate::faults::ValveMechanics;
 use rand::RngExt;
 use rand_pcg::Pcg64Mcg;
 use scooter_bus::e2e::AliveCounter;
@@ -128,6 +129,7 @@ pub struct TvaNode {
     tau_s: f64,
     rate_pct_s: f64,
     rejected: u32,
+    mechanics: ValveMechanics,
 }
 
 impl TvaNode {
@@ -146,7 +148,13 @@ impl TvaNode {
             tau_s: p.actuators.tva_time_constant_s,
             rate_pct_s: p.actuators.tva_rate_pct_per_s,
             rejected: 0,
+            mechanics: ValveMechanics::Healthy,
         }
+    }
+
+    /// The valve's mechanics from now on (a stuck or slow valve, [`crate::faults`]).
+    pub fn set_mechanics(&mut self, mechanics: ValveMechanics) {
+        self.mechanics = mechanics;
     }
 
     /// A frame on the bus; the TVA acts on valid `TVA_Command` frames only.
@@ -182,13 +190,22 @@ impl TvaNode {
             .last_command_us
             .is_none_or(|t| now_us.saturating_sub(t) > 100_000);
         let target = if timed_out { 0.0 } else { self.target_pct };
-        let alpha = if self.tau_s > 0.0 {
-            (dt / self.tau_s).min(1.0)
+        let slow = match self.mechanics {
+            ValveMechanics::Healthy => 1.0,
+            ValveMechanics::Slow { factor } => factor.max(1.0),
+            ValveMechanics::Stuck { pct } => {
+                self.position_pct = pct.clamp(0.0, 100.0);
+                return;
+            }
+        };
+        let tau_s = self.tau_s * slow;
+        let alpha = if tau_s > 0.0 {
+            (dt / tau_s).min(1.0)
         } else {
             1.0
         };
         let wanted = alpha * (target - self.position_pct);
-        let max = self.rate_pct_s * dt;
+        let max = self.rate_pct_s / slow * dt;
         self.position_pct = (self.position_pct + wanted.clamp(-max, max)).clamp(0.0, 100.0);
     }
 

@@ -40,6 +40,8 @@ pub struct SimulateRequest {
     pub trace: Option<PathBuf>,
     /// Use the paper's simulation-tuned PI set instead of the road set.
     pub pi_sim: bool,
+    /// Faults and attacks to inject ([`crate::faults`]).
+    pub faults: Vec<crate::faults::FaultSpec>,
 }
 
 /// Build the run configuration of a request.
@@ -67,6 +69,7 @@ pub fn config_for(req: &SimulateRequest) -> Result<SimConfig, SimError> {
         cfg.pi_set = vc_ecu::params::PiParamSet::Sim;
     }
     cfg.trace = req.trace.is_some();
+    cfg.faults.clone_from(&req.faults);
     Ok(cfg)
 }
 
@@ -146,6 +149,9 @@ pub fn simulate(req: &SimulateRequest) -> Result<String, SimError> {
         write_trace(path, &out.trace)?;
     }
     let mut msg = summary_line(&req.scenario, req.mode, &out);
+    for o in &out.faults {
+        let _ = write!(msg, "\n  {}", crate::fault_table::outcome_line(o));
+    }
     for f in files {
         let _ = write!(msg, "\n  {}", f.display());
     }

@@ -17,7 +17,9 @@ use mb_firmware::imu::AxisMap;
 use mb_rides::fuel::FuelModel;
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
-use scooter_bus::enums::{DrivingModeRequest, IgnitionRelay, RecordingRequest, TssSource};
+use scooter_bus::enums::{
+    DrivingModeRequest, IgnitionRelay, RecordingRequest, TssSource, TvaRequest,
+};
 use scooter_bus::Frame;
 use vc_ecu::mecu::{Inputs, Mecu, MecuConfig};
 use vc_ecu::params::{
@@ -30,6 +32,7 @@ use crate::box_inputs::{
     IMU_PERIOD_US,
 };
 use crate::error::MbConfigError;
+use crate::faults::{FaultLayer, FaultOutcome, FaultSpec};
 use crate::measurement_box::{BoxSetup, MeasurementBox};
 use crate::nodes::{HmiInputs, HmiNode, TpsNode, TvaNode};
 use crate::params::SimParams;
@@ -64,6 +67,9 @@ pub struct SimConfig {
     pub sample_period_us: u64,
     /// Keep the controller's input/output sequence (host-vs-target equivalence check).
     pub trace: bool,
+    /// Faults and attacks injected between the components ([`crate::faults`]; none: a
+    /// healthy ride).
+    pub faults: Vec<FaultSpec>,
     /// Keep the physical truth ([`Truth`]) to check the box's records against.
     pub keep_truth: bool,
     /// How the box's board maps its IMU chip's axes to the vehicle's (the chip's mounting;
@@ -131,6 +137,7 @@ impl SimConfig {
             pi_set: PiParamSet::Road,
             sample_period_us: CONTROL_PERIOD_US,
             trace: false,
+            faults: Vec::new(),
             keep_truth: false,
             imu_axes: AxisMap::IDENTITY,
             rtc_epoch_s: RTC_EPOCH_S,
@@ -313,6 +320,8 @@ pub struct RunOutput {
     pub trace: Vec<TraceEvent>,
     /// The physical truth (empty unless asked for).
     pub truth: Truth,
+    /// What each injected fault did and how the system answered, in the order given.
+    pub faults: Vec<FaultOutcome>,
 }
 
 /// What the simulator knows happened physically, to check the box's records against (kept
@@ -335,10 +344,12 @@ pub struct Truth {
 
 /// Who put a frame on the bus (a CAN controller does not receive its own frames).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Origin {
+pub(crate) enum Origin {
     Node,
     Mecu,
     MeasurementBox,
+    /// A node that does not belong on the bus ([`crate::faults`]).
+    Rogue,
 }
 
 /// The MECU's last step outputs that act on the plant.
@@ -382,6 +393,7 @@ struct World<'a> {
     hmi: HmiNode,
     mb: MeasurementBox,
     bus: Vec<(Origin, Frame)>,
+    faults: FaultLayer,
     // The plant and its sensors.
     plant: Plant,
     last: PlantStep,
@@ -475,6 +487,7 @@ impl<'a> World<'a> {
             hmi: HmiNode::new(config.rtc_epoch_s),
             mb,
             bus: Vec::with_capacity(16),
+            faults: FaultLayer::new(&config.faults, seed, step_us),
             plant: Plant::new(p),
             last: PlantStep::default(),
             wheel_sensors,
@@ -561,6 +574,12 @@ impl<'a> World<'a> {
 
     fn mecu_step(&mut self, t_us: u64) {
         let outputs = self.mecu.step(t_us, &Inputs::default());
+        self.faults.observe_step(
+            t_us,
+            &outputs.status,
+            outputs.tva_request == TvaRequest::Close,
+            outputs.ignition_relay == IgnitionRelay::Open,
+        );
         self.acts = MecuActs {
             throttle_cmd_pct: f64::from(outputs.throttle_pct),
             tss_source: outputs.tss_source,
@@ -584,12 +603,14 @@ impl<'a> World<'a> {
 
     /// The bus delivers this step's frames to every node but their sender.
     fn bus_phase(&mut self, t_us: u64, sink: &mut dyn RecordSink) {
+        self.faults.on_bus(t_us, &mut self.bus);
+        let mecu_connected = self.faults.mecu_connected(t_us);
         for (origin, frame) in &self.bus {
             self.out.summary.frames += 1;
             if self.config.keep_truth {
                 self.out.truth.frames.push((t_us, *frame));
             }
-            if *origin != Origin::Mecu {
+            if *origin != Origin::Mecu && mecu_connected {
                 if self.config.trace {
                     self.out.trace.push(TraceEvent::Frame {
                         t_us,
@@ -612,6 +633,8 @@ impl<'a> World<'a> {
     /// Throttle valve mechanics, then the plant over `(t, t + dt]`.
     fn plant_phase(&mut self, t_us: u64, rider: &RiderStep) {
         let config = self.config;
+        self.tva
+            .set_mechanics(self.faults.valve(t_us, self.tva.position_pct()));
         self.tva.step(t_us, self.dt);
         let inputs = PlantInputs {
             t_s: t_us as f64 * 1e-6,
@@ -629,6 +652,7 @@ impl<'a> World<'a> {
             s.recorded_distance_m += self.plant.veh.x_m - self.last.x0_m;
         }
         s.v_max_kmh = s.v_max_kmh.max(self.plant.v_kmh());
+        self.faults.observe_speed(t_us, self.plant.v_kmh());
     }
 
     /// Wheel-speed edges of the step into the MECU's input capture.
@@ -645,6 +669,7 @@ impl<'a> World<'a> {
             );
         }
         self.wheel_edges.sort_by_key(|e| e.now_us);
+        self.faults.on_wheel_edges(t_us, &mut self.wheel_edges);
         for e in &self.wheel_edges {
             self.mecu.on_wheel_edge(e.now_us, e.input, e.capture_ticks);
             if self.config.trace {
@@ -765,6 +790,7 @@ impl<'a> World<'a> {
         s.recorded_fuel_ml = self.fuel_model.mass_to_volume_ul(self.recorded_fuel_mg) / 1000.0;
         s.records = self.mb.records();
         s.dropped = self.mb.dropped();
+        self.out.faults = self.faults.outcomes().to_vec();
         self.out
     }
 }
