@@ -1,6 +1,6 @@
 //! The firmware images this workspace builds and the chips they must fit.
 
-/// The Cortex-M4F target both boards use.
+/// The target every board uses: Cortex-M4F, and the HMI's Cortex-M7 runs the same code.
 pub const TARGET: &str = "thumbv7em-none-eabihf";
 
 /// Both images must leave at least this share of flash and of RAM free (issues 3 and 5).
@@ -32,6 +32,14 @@ pub const BOARDS: &[Board] = &[
         chip: "STM32G474RETx",
         flash_bytes: 512 * 1024,
         ram_bytes: 128 * 1024,
+    },
+    Board {
+        name: "hmi",
+        package: "hmi-board",
+        chip: "STM32H7B3LIHxQ",
+        flash_bytes: 2048 * 1024,
+        // The AXI SRAM its memory.x links into (the LTDC reads the frame buffer from there).
+        ram_bytes: 1024 * 1024,
     },
 ];
 

@@ -1,12 +1,12 @@
 //! `cargo xtask`: developer and CI tasks that need more than one cargo command.
 //!
-//! - `cargo xtask cross [--board vc-ecu|mb-firmware|all] [--recipe auto|rustup|debian]`
+//! - `cargo xtask cross [--board vc-ecu|mb-firmware|hmi|all] [--recipe auto|rustup|debian]`
 //!   cross-builds the board binaries (`firmware` profile, `thumbv7em-none-eabihf`), prints flash
 //!   and RAM use and fails if either release image has less than 25 % headroom; it also builds
 //!   each board's `defmt` image (the one `flash` runs) and prints its size.
 //! - `cargo xtask clippy [--board ...]` lints the board code on the firmware target, with and
 //!   without the `defmt` feature.
-//! - `cargo xtask flash --board vc-ecu|mb-firmware [--recipe ...]` builds one board with the
+//! - `cargo xtask flash --board vc-ecu|mb-firmware|hmi [--recipe ...]` builds one board with the
 //!   `defmt` feature and runs it on a connected probe with `probe-rs run --chip <chip>`, which
 //!   prints the board's log.
 //! - `cargo xtask qemu [--recipe ...] [--timeout SECS]` runs `xtask/qemu-tests` on QEMU's
@@ -29,14 +29,14 @@ const USAGE: &str = "\
 usage: cargo xtask <task> [options]
 
 tasks:
-  cross [--board vc-ecu|mb-firmware|all] [--recipe auto|rustup|debian]
+  cross [--board vc-ecu|mb-firmware|hmi|all] [--recipe auto|rustup|debian]
         cross-build the firmware (profile `firmware`, target thumbv7em-none-eabihf), print
         flash (text+data) and RAM (data+bss) use, fail below 25 % headroom on the release
         images; the `defmt` images (what `flash` runs) are built and shown too
-  clippy [--board vc-ecu|mb-firmware|all] [--recipe auto|rustup|debian]
+  clippy [--board vc-ecu|mb-firmware|hmi|all] [--recipe auto|rustup|debian]
         clippy with -D warnings on the firmware target, with and without the `defmt` feature
         (host clippy only sees the stubs)
-  flash --board vc-ecu|mb-firmware [--recipe auto|rustup|debian]
+  flash --board vc-ecu|mb-firmware|hmi [--recipe auto|rustup|debian]
         cross-build one board with the `defmt` feature and run it on the attached probe
         (probe-rs run --chip ...), which prints its log (DEFMT_LOG, default info)
   qemu [--recipe auto|rustup|debian] [--timeout SECS]
@@ -216,7 +216,7 @@ mod tests {
     fn rejects_bad_options() {
         assert!(parse_options(&[], None).is_err());
         assert!(parse_options(&strings(&["--board"]), None).is_err());
-        assert!(parse_options(&strings(&["--board", "hmi"]), None).is_err());
+        assert!(parse_options(&strings(&["--board", "dashboard"]), None).is_err());
         assert!(parse_options(&strings(&["--fast"]), Some("all")).is_err());
     }
 }
