@@ -1,6 +1,9 @@
 //! Speed of the simulator on the 50.4 km road cycle, as a factor of real time (target >= 200x on
-//! one core). The baseline is the ride's own simulated duration; the same run also times the
-//! ride with the full recording written to files, so the logging cost shows as a ratio.
+//! one core), with both firmwares in the loop: the MECU every 20 ms, the measurement box's
+//! acquisition on every crank tooth, injector and coil edge, every IMU sample (1 kHz), ADC
+//! reading, bus frame and millisecond poll. The baseline is the ride's own simulated duration
+//! (real time); the same run also times the ride with the box's recording written to files, so
+//! the card's cost shows as a ratio against the run that discards the blocks.
 //!
 //! `cargo bench -p mb-sim --bench road_cycle`
 
@@ -28,12 +31,22 @@ fn main() {
     let wall = t.elapsed().as_secs_f64();
     let ride = out.summary.duration_s;
     println!(
-        "road-cycle {}: {:.0} s of riding ({:.1} km) simulated in {:.2} s: {:.0}x real time (no logging)",
+        "road-cycle {}: {:.0} s of riding ({:.1} km) simulated in {:.2} s: {:.0} sim-s per wall-s, {:.0}x real time (box blocks discarded; {} records)",
         mode.name(),
         ride,
         out.summary.distance_m / 1000.0,
         wall,
-        ride / wall
+        ride / wall,
+        ride / wall,
+        out.summary.records
+    );
+    println!(
+        "  target 200x real time: {}",
+        if ride / wall >= 200.0 {
+            "met"
+        } else {
+            "NOT met"
+        }
     );
 
     let tmp = tempfile::tempdir().expect("tempdir");
