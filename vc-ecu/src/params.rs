@@ -146,6 +146,26 @@ impl PiParamSet {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Velocity controller additions around Eqs. 6-10 (choices; measured in docs/simulation.md,
+// "Robustness")
+// ---------------------------------------------------------------------------------------------
+
+/// Time constant of the controller's estimate of the measured acceleration, s (choice: long
+/// enough to smooth the wheel-speed quantisation, short against the seconds of an approach).
+pub const PI_ACCEL_FILTER_S: f32 = 0.2;
+
+/// Eq. 9 band, underspeed side: outside the band the integrator still runs while the scooter
+/// accelerates slower than this, km/h per s (choice). Without it a load larger than
+/// calibrated (head wind, uphill, heavy rider) can hold the scooter where the P term alone
+/// balances it, more than T_I below the set velocity, for ever.
+pub const PI_STALL_ACCEL_KMH_S: f32 = 0.3;
+
+/// Approach hold: inside the band the integrator is held (not summed) while the measured
+/// acceleration would close the deviation within this time, s (choice). The integrator then
+/// charges only for the deviation the P term cannot close, not over the whole approach.
+pub const PI_APPROACH_HORIZON_S: f32 = 2.0;
+
+// ---------------------------------------------------------------------------------------------
 // Wheel speed (choices; see the crate README for the reasoning)
 // ---------------------------------------------------------------------------------------------
 

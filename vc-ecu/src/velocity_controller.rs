@@ -32,6 +32,16 @@
 //!   vehicle is more than [`PiParams::overspeed_reset_kmh`] (0.5 km/h) above the set velocity,
 //!   so on a sudden downhill the throttle closes at once instead of waiting for the integrator
 //!   to unwind at K_I x dev per sample (S2: 2.8 km/h overshoot without it, 0.56 with it).
+//! * Eq. 9 band, underspeed side (not in the paper): the integrator also runs outside the band
+//!   while the scooter is stalled below it (measured acceleration under
+//!   [`crate::params::PI_STALL_ACCEL_KMH_S`]), so a load heavier than calibrated cannot hold
+//!   it at the P term's equilibrium more than T_I below the set velocity.
+//! * Approach hold (not in the paper): inside the band the integrator is held while the
+//!   measured acceleration closes the deviation within [`crate::params::PI_APPROACH_HORIZON_S`],
+//!   so it charges only for what the P term cannot close instead of over the whole approach
+//!   (the windup that made a lighter load than calibrated overshoot). The acceleration is the
+//!   measured velocity's difference per control period, first-order filtered
+//!   ([`crate::params::PI_ACCEL_FILTER_S`]).
 //! * Output: Eq. 10's `Pos_thr` is read as an air-charge demand and turned into a valve
 //!   opening by [`crate::throttle_map`] (the paper's simulation had a linear throttle; the
 //!   real butterfly is strongly progressive). Limits and conditional integration apply to the
@@ -46,7 +56,10 @@
 //! `a * b + c` into an FMA unless `mul_add` is written), so host and Cortex-M4F agree bit for
 //! bit.
 
-use crate::params::{PiParamSet, PiParams, V_MAX_KMH};
+use crate::params::{
+    PiParamSet, PiParams, CONTROL_PERIOD_S, PI_ACCEL_FILTER_S, PI_APPROACH_HORIZON_S,
+    PI_STALL_ACCEL_KMH_S, V_MAX_KMH,
+};
 use crate::throttle_map::valve_for_demand;
 
 /// Limits of the demand Pos_thr, %.
@@ -126,6 +139,28 @@ pub struct VelocityController {
     gate: IntegratorGate,
     /// Sum of dev over samples, km/h x sample.
     integral: f32,
+    /// Estimate of the measured acceleration.
+    accel: AccelEstimate,
+}
+
+/// First-order filtered difference of the measured velocity, km/h per s.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct AccelEstimate {
+    last_kmh: Option<f32>,
+    kmh_per_s: f32,
+}
+
+impl AccelEstimate {
+    const ALPHA: f32 = CONTROL_PERIOD_S / (PI_ACCEL_FILTER_S + CONTROL_PERIOD_S);
+
+    fn update(&mut self, v_kmh: f32) -> f32 {
+        if let Some(last) = self.last_kmh {
+            let raw = (v_kmh - last) / CONTROL_PERIOD_S;
+            self.kmh_per_s = self.kmh_per_s + Self::ALPHA * (raw - self.kmh_per_s);
+        }
+        self.last_kmh = Some(v_kmh);
+        self.kmh_per_s
+    }
 }
 
 impl VelocityController {
@@ -136,6 +171,10 @@ impl VelocityController {
             params: set.params(),
             gate: IntegratorGate::Band,
             integral: 0.0,
+            accel: AccelEstimate {
+                last_kmh: None,
+                kmh_per_s: 0.0,
+            },
         }
     }
 
@@ -159,6 +198,7 @@ impl VelocityController {
     /// Empty the integrator (fail-safe class 3, mode changes, VC inactive).
     pub fn reset(&mut self) {
         self.integral = 0.0;
+        self.accel = AccelEstimate::default();
     }
 
     /// The integrator state, km/h x sample.
@@ -170,15 +210,21 @@ impl VelocityController {
     pub fn step(&mut self, v_set_kmh: f32, v_sc_kmh: f32) -> PiStep {
         let p = &self.params;
         if !v_set_kmh.is_finite() || !v_sc_kmh.is_finite() {
-            self.integral = 0.0;
+            self.reset();
             return PiStep::default();
         }
         let dev = v_set_kmh - v_sc_kmh;
         let g = gains(p, v_sc_kmh, v_set_kmh);
+        let accel = self.accel.update(v_sc_kmh);
         let enabled = match self.gate {
-            IntegratorGate::Band => dev.abs() <= g.t_i && dev >= -p.overspeed_reset_kmh,
+            IntegratorGate::Band => {
+                let stalled_below = dev > g.t_i && accel < PI_STALL_ACCEL_KMH_S;
+                (dev.abs() <= g.t_i || stalled_below) && dev >= -p.overspeed_reset_kmh
+            }
             IntegratorGate::Signed => dev <= g.t_i,
         };
+        // Approach hold: the P term is already closing the deviation.
+        let approaching = dev > 0.0 && accel * PI_APPROACH_HORIZON_S >= dev;
         let p_term = (g.kp * dev).clamp(p.p_term_min, p.p_term_max);
 
         if enabled {
@@ -189,7 +235,8 @@ impl VelocityController {
                 (0.0, 0.0)
             };
             let held = self.integral.clamp(lo, hi);
-            let candidate = (held + dev).clamp(lo, hi);
+            let step = if approaching { 0.0 } else { dev };
+            let candidate = (held + step).clamp(lo, hi);
             let total = p_term + g.ki * candidate;
             let deeper_high = total > THROTTLE_MAX_PCT && candidate > held;
             let deeper_low = total < THROTTLE_MIN_PCT && candidate < held;
@@ -331,6 +378,65 @@ mod tests {
         assert_eq!(c.integral(), 0.0);
         assert_eq!(s.demand_pct, 0.0);
         assert_eq!(s.throttle_pct, 0.0);
+    }
+
+    #[test]
+    fn stalled_below_the_band_the_integrator_runs() {
+        let mut c = VelocityController::new(PiParamSet::Road);
+        // dev 5 km/h > T_I(20) = 3.52 km/h at a steady speed: a load the P term alone holds.
+        let g = gains(&PI_ROAD, 15.0, 20.0);
+        assert!(5.0 > g.t_i);
+        let mut last = c.step(20.0, 15.0);
+        for _ in 0..100 {
+            last = c.step(20.0, 15.0);
+        }
+        assert!(last.integrator_enabled);
+        assert!(close(c.integral(), 101.0 * 5.0), "{}", c.integral());
+        // Accelerating towards the set velocity (1 km/h per second and more) outside the band is
+        // an approach: Eq. 9 resets as the paper has it.
+        let mut c = VelocityController::new(PiParamSet::Road);
+        let mut v = 10.0;
+        let mut s = c.step(20.0, v);
+        for _ in 0..50 {
+            v += 0.04; // 2 km/h per s
+            s = c.step(20.0, v);
+        }
+        assert!(!s.integrator_enabled);
+        assert_eq!(c.integral(), 0.0);
+    }
+
+    #[test]
+    fn approach_hold_sums_only_what_the_p_term_does_not_close() {
+        let mut c = VelocityController::new(PiParamSet::Road);
+        // Inside the band (dev 1.6..2 km/h < T_I) closing at 2 km/h per s: reached within the
+        // 2 s horizon, so the integrator is held.
+        let mut v = 28.0;
+        for _ in 0..10 {
+            v += 0.04;
+            let s = c.step(30.0, v);
+            assert!(s.integrator_enabled);
+        }
+        // The acceleration estimate needs a few of its time constants to see the approach.
+        let before = c.integral();
+        for _ in 0..5 {
+            v += 0.04;
+            c.step(30.0, v);
+        }
+        assert_eq!(c.integral(), before, "held while approaching");
+        // Standing still 1.5 km/h below: nothing closes it, so it sums again.
+        for _ in 0..100 {
+            c.step(30.0, 28.5);
+        }
+        assert!(
+            c.integral() > before + 100.0,
+            "{} vs {before}",
+            c.integral()
+        );
+        // reset() forgets the acceleration too.
+        c.reset();
+        assert_eq!(c.integral(), 0.0);
+        let s = c.step(30.0, 28.5);
+        assert!(close(c.integral(), 1.5), "{:?} {}", s, c.integral());
     }
 
     #[test]

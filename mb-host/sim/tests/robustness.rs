@@ -55,12 +55,16 @@ fn small_matrix_figures_match_direct_runs_and_name_their_worst_case() {
     );
     assert_eq!(s1.s1_time_vc_s, time_to(&vc.samples, 0.0, 44.0));
     assert_eq!(s1.s1_time_original_s, time_to(&orig.samples, 0.0, 44.0));
-    // The plant is not the calibration's mirror: the tail wind changes the ride.
-    let nominal = run(
-        &SimConfig::new(scenario::s1(), Mode::Vc, case.seed),
-        &mut NullSink::default(),
-    );
-    assert_ne!(time_to(&nominal.samples, 0.0, 44.0), s1.s1_time_vc_s);
+    // The plant is not the calibration's mirror: with the same rider and butterfly, the tail
+    // wind makes the open-valve ride of original mode faster than in still air.
+    let still_air = results[1]
+        .figures
+        .iter()
+        .find(|(s, _)| *s == MatrixScenario::S1)
+        .and_then(|(_, f)| f.s1_time_original_s)
+        .unwrap_or(f64::INFINITY);
+    let tail_wind = s1.s1_time_original_s.unwrap_or(f64::INFINITY);
+    assert!(tail_wind < still_air - 0.5, "{tail_wind} vs {still_air}");
 
     // Each worst value is the largest over the cases and names its case.
     let summary = robustness::summarise(&results);
