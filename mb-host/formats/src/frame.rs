@@ -1,4 +1,4 @@
-//! One CAN frame as the host sees it, whatever the source (measurement-box log or candump).
+//! One CAN frame as the host sees it, whatever the source (box log or any CAN log file).
 //!
 //! [`HostFrame`] carries what a classic log frame ([`mb_log::CanFrame`]) cannot: CAN FD
 //! (up to 64 bytes, BRS/ESI), the interface it was seen on, and an unknown direction. A box
@@ -121,6 +121,20 @@ impl HostFrame {
             25..=32 => 13,
             33..=48 => 14,
             _ => 15,
+        }
+    }
+
+    /// Payload length of a DLC code (CAN FD's table; a classic frame's 9..15 mean 8 bytes).
+    pub fn fd_len_of_dlc(dlc: u8) -> u8 {
+        match dlc {
+            0..=8 => dlc,
+            9 => 12,
+            10 => 16,
+            11 => 20,
+            12 => 24,
+            13 => 32,
+            14 => 48,
+            _ => 64,
         }
     }
 

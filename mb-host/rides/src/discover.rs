@@ -1,5 +1,6 @@
 //! Input discovery: any mix of files, folders and SD-card images, recognised by content
-//! (never by name): box-log block magic, candump text, MBR with a FAT partition.
+//! (never by name): box-log block magic, an MBR with a FAT partition, or a CAN log of another
+//! tool (candump, Vector ASC/BLF, PEAK TRC, GVRET CSV: [`mb_formats::Format::detect`]).
 
 use std::collections::BTreeMap;
 use std::fs;
@@ -7,7 +8,8 @@ use std::io::{self, Read};
 use std::path::{Path, PathBuf};
 
 use crate::boxlog::{self, read_header};
-use crate::candump;
+use mb_formats::Format;
+
 use crate::card::{self, Location};
 use crate::issue::{Issue, IssueKind};
 use crate::session::{Session, SessionKey, Split, SplitKind};
@@ -21,7 +23,7 @@ const MAX_DEPTH: usize = 16;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ContentKind {
     BoxLog,
-    Candump,
+    CanLog(Format),
     CardImage,
     Other,
 }
@@ -32,8 +34,8 @@ pub fn sniff(head: &[u8]) -> ContentKind {
         ContentKind::BoxLog
     } else if card::looks_like_card_image(head) {
         ContentKind::CardImage
-    } else if candump::looks_like_candump(head) {
-        ContentKind::Candump
+    } else if let Some(format) = Format::detect(head) {
+        ContentKind::CanLog(format)
     } else {
         ContentKind::Other
     }
@@ -64,9 +66,10 @@ pub enum DiscoverError {
         #[source]
         error: io::Error,
     },
-    /// A file named on the command line is not a log, candump file or card image.
+    /// A file named on the command line is not a log, CAN log or card image.
     #[error(
-        "{}: not a measurement-box log, candump log or SD-card image ({what})",
+        "{}: not a measurement-box log, CAN log (candump, ASC, BLF, TRC, GVRET CSV) or SD-card \
+         image ({what})",
         path.display()
     )]
     NotALog { path: PathBuf, what: String },
@@ -82,7 +85,7 @@ fn list_paths(paths: &[PathBuf]) -> String {
 
 /// Finds every log in the inputs and groups splits into sessions.
 ///
-/// A file named directly must be a log, a candump file or a card image (else
+/// A file named directly must be a log, a CAN log file or a card image (else
 /// [`DiscoverError::NotALog`]); inside folders and images other files are skipped and listed in
 /// [`Rides::skipped`].
 pub fn discover<P: AsRef<Path>>(inputs: &[P]) -> Result<Rides, DiscoverError> {
@@ -126,7 +129,7 @@ fn describe(head: &[u8]) -> String {
     } else if head.iter().all(|&b| b == 0) {
         "only zero bytes".into()
     } else if std::str::from_utf8(head).is_ok() {
-        "text that is not candump format".into()
+        "text that is not a known CAN log format".into()
     } else {
         "unrecognised binary data".into()
     }
@@ -252,18 +255,15 @@ impl Found {
     fn add(&mut self, location: Location, kind: ContentKind, size: u64, head: &[u8]) {
         let name = location.display();
         match kind {
-            ContentKind::Candump => {
-                let start_ns = std::str::from_utf8(head)
-                    .ok()
-                    .and_then(|t| t.lines().find_map(|l| candump::parse_line(l).ok()))
-                    .map(|r| r.time_ns);
+            ContentKind::CanLog(format) => {
+                let start_ns = format.start_ns(head);
                 self.groups
                     .entry(SessionKey::Candump { file: name })
                     .or_default()
                     .push(Split {
                         location,
                         size,
-                        kind: SplitKind::Candump,
+                        kind: SplitKind::CanLog(format),
                         start_ns,
                     });
             }

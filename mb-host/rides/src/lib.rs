@@ -22,7 +22,8 @@
 //! - [`reorder`]: log-time order with a bounded window; k-way merge across sessions.
 //! - [`decode`]: DBC decoding through `scooter-bus`.
 //! - [`semantic`]: velocity, throttle, ECU state, engine, injection, ignition, IMU, events.
-//! - [`candump`]: can-utils log files, read and written.
+//! - [`candump`]: can-utils log files, read and written; [`mb_formats`] has every other CAN
+//!   log format (ASC, BLF, TRC, GVRET CSV), which [`discover`] recognises by content too.
 //! - [`HostFrame`]: a CAN frame from any source (classic or FD, with its interface); box logs'
 //!   [`mb_log::CanFrame`]s convert into it (`From`) and classic ones back (`TryFrom`).
 //!   [`decode`] reads a host frame's id and payload as a DBC message (the bus codec's
@@ -31,7 +32,8 @@
 
 pub mod boxlog;
 pub mod calibration;
-pub mod candump;
+/// can-utils candump logs (`mb_formats::candump`, re-exported under its old path).
+pub use mb_formats::candump;
 pub mod card;
 pub mod clock;
 pub mod decode;
@@ -54,6 +56,7 @@ pub use outcome::{ErrorChain, ExitStatus, Outcome};
 pub use semantic::{Extractor, Sample};
 pub use session::{Record, Session, SessionKey, Split, SplitKind, Timed};
 
+pub use mb_formats;
 /// Re-exported so users name the box's record and header types through one crate.
 pub use mb_log;
 pub use scooter_bus;

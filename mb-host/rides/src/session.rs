@@ -1,12 +1,9 @@
 //! Sessions, splits and the merged, timed record stream of one session.
 
-use std::io::BufReader;
-
 use mb_log::header::FileHeader;
 use mb_log::record::{type_code, RecordKind};
 
 use crate::boxlog::{LogHeader, LogItem, LogReader};
-use crate::candump::CandumpReader;
 use crate::card::Location;
 use crate::clock::{Anchor, ClockModel};
 use crate::frame::HostFrame;
@@ -21,8 +18,8 @@ pub enum SplitKind {
     /// A measurement-box log whose header is damaged: its data blocks are still read, with
     /// monotonic time only.
     OrphanBoxLog,
-    /// A can-utils candump log.
-    Candump,
+    /// A CAN log file of another tool (candump, Vector ASC/BLF, PEAK TRC, GVRET CSV).
+    CanLog(mb_formats::Format),
 }
 
 /// One file of a session.
@@ -61,7 +58,7 @@ pub enum SessionKey {
     Box { device_id: u64, session: u32 },
     /// A box log without a readable header: a session of its own.
     Orphan { file: String },
-    /// A candump file: a session of its own.
+    /// A CAN log file (candump, ASC, BLF, TRC, GVRET CSV): a session of its own.
     Candump { file: String },
 }
 
@@ -252,34 +249,10 @@ impl SplitChain {
         };
         let name = split.name();
         match &split.kind {
-            SplitKind::Candump => match split.location.open() {
+            SplitKind::CanLog(format) => match split.location.open() {
                 Ok(input) => {
-                    let reader = CandumpReader::new(BufReader::with_capacity(64 * 1024, input));
-                    Box::new(reader.map(move |item| {
-                        match item {
-                            Ok(rec) => Timed {
-                                time_ns: rec.time_ns,
-                                mono_us: None,
-                                split: index,
-                                offset: rec.offset,
-                                record: Record::Can(rec.frame),
-                            },
-                            Err(e) => Timed {
-                                time_ns: 0,
-                                mono_us: None,
-                                split: index,
-                                offset: e.offset,
-                                record: Record::Issue(Box::new(
-                                    Issue::new(
-                                        IssueKind::BadLine,
-                                        name.clone(),
-                                        format!("line {}: {}", e.line, e.reason),
-                                    )
-                                    .at(e.offset),
-                                )),
-                            },
-                        }
-                    }))
+                    let reader = mb_formats::FileReader::new(*format, input);
+                    Box::new(reader.map(move |event| can_log_timed(event, index, &name)))
                 }
                 Err(e) => Box::new(std::iter::once(issue_at(
                     index,
@@ -321,6 +294,33 @@ impl SplitChain {
                         record: Record::Issue(Box::new(issue)),
                     },
                 }))
+            }
+        }
+    }
+}
+
+/// A CAN log's frame or issue as a timed record of split `index`.
+fn can_log_timed(event: mb_formats::Event, index: usize, name: &str) -> Timed {
+    match event {
+        mb_formats::Event::Frame(f) => Timed {
+            time_ns: f.time_ns,
+            mono_us: None,
+            split: index,
+            offset: f.offset,
+            record: Record::Can(f.frame),
+        },
+        mb_formats::Event::Issue(e) => {
+            // Text formats lose a line; binary ones an object or container.
+            let (kind, what) = match e.line {
+                Some(line) => (IssueKind::BadLine, format!("line {line}: {}", e.reason)),
+                None => (IssueKind::BadBlock, e.reason.into_owned()),
+            };
+            Timed {
+                time_ns: 0,
+                mono_us: None,
+                split: index,
+                offset: e.offset,
+                record: Record::Issue(Box::new(Issue::new(kind, name, what).at(e.offset))),
             }
         }
     }
