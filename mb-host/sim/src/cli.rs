@@ -275,6 +275,12 @@ mod tests {
     }
 
     #[test]
+    fn the_arguments_are_well_formed() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
+
+    #[test]
     fn robustness_is_a_subcommand_with_a_smaller_matrix_on_request() {
         let cli = Cli::try_parse_from(["simulate", "robustness"]).unwrap_or_else(|e| panic!("{e}"));
         let Some(SimulateCommand::Robustness(r)) = cli.args.command else {
