@@ -12,6 +12,7 @@ use clap::Args;
 use mb_rides::Outcome;
 
 use crate::convert::{ConvertError, ConvertOptions};
+use crate::encoding::Encoding;
 
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
@@ -32,6 +33,11 @@ pub struct ConvertArgs {
     /// core).
     #[arg(long)]
     pub zstd_threads: Option<u32>,
+    /// Message encoding: json (JSON schemas; readable anywhere) or protobuf (generated
+    /// descriptors, Foxglove's own for its well-known schemas; smaller and faster to write).
+    /// Same topics and values either way.
+    #[arg(long, value_enum, default_value_t = Encoding::Json)]
+    pub encoding: Encoding,
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
@@ -70,6 +76,7 @@ pub fn run_convert(args: ConvertArgs) -> Result<Outcome, ConvertError> {
         progress: !args.quiet,
         compression_level: args.zstd_level,
         compression_threads: args.zstd_threads,
+        encoding: args.encoding,
         ..ConvertOptions::new(args.output)
     };
     let summary = crate::convert(&args.inputs, &options, &mut print_issue)?;

@@ -10,6 +10,7 @@ use std::fs::File;
 use std::io::{self, BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
 
+use crate::encoding::{ChannelSchema, Codec, Encoding};
 use crate::mcap_out::McapWriter;
 
 use mb_rides::decode::{self, DBC_TEXT};
@@ -59,6 +60,8 @@ pub struct ConvertOptions {
     pub compression_threads: Option<u32>,
     /// Target uncompressed chunk size.
     pub chunk_size: u64,
+    /// Message encoding of every channel.
+    pub encoding: Encoding,
 }
 
 impl ConvertOptions {
@@ -70,6 +73,7 @@ impl ConvertOptions {
             compression_level: 0,
             compression_threads: None,
             chunk_size: DEFAULT_CHUNK_SIZE,
+            encoding: Encoding::Json,
         }
     }
 }
@@ -304,7 +308,7 @@ fn write_file(
     tap: &mut dyn FnMut(&Tapped),
 ) -> Result<(), ConvertError> {
     let mcap_err = mcap_error(&file.path);
-    let mut out = McapOut::new(open_mcap(&file.path, options)?, tap);
+    let mut out = McapOut::new(open_mcap(&file.path, options)?, options.encoding, tap);
     write_header(&mut out.writer, file.sessions).map_err(&mcap_err)?;
     let modes = write_records(&mut out, file, progress, summary, report).map_err(&mcap_err)?;
     write_mode_metadata(&mut out.writer, &modes).map_err(&mcap_err)?;
@@ -593,6 +597,7 @@ fn write_session_metadata<W: io::Write>(
 /// The MCAP writer with lazily created channels and per-channel sequence numbers.
 struct McapOut<'t> {
     writer: McapWriter<BufWriter<File>>,
+    encoding: Encoding,
     tap: &'t mut dyn FnMut(&Tapped),
     /// Channel per fixed topic, by position in `topics::FIXED` (0 = not yet created).
     fixed: [u16; topics::FIXED.len()],
@@ -600,6 +605,8 @@ struct McapOut<'t> {
     /// per frame is on the hot path).
     can: Vec<Option<(u16, std::rc::Rc<topics::CanLayout>)>>,
     sequences: Vec<u32>,
+    /// Codec per channel id.
+    codecs: Vec<Codec>,
     /// Messages and topic per channel id.
     counts: Vec<u64>,
     topics: Vec<String>,
@@ -608,13 +615,19 @@ struct McapOut<'t> {
 }
 
 impl<'t> McapOut<'t> {
-    fn new(writer: McapWriter<BufWriter<File>>, tap: &'t mut dyn FnMut(&Tapped)) -> Self {
+    fn new(
+        writer: McapWriter<BufWriter<File>>,
+        encoding: Encoding,
+        tap: &'t mut dyn FnMut(&Tapped),
+    ) -> Self {
         Self {
             writer,
+            encoding,
             tap,
             fixed: [0; topics::FIXED.len()],
             can: Vec::new(),
             sequences: Vec::new(),
+            codecs: Vec::new(),
             counts: Vec::new(),
             topics: Vec::new(),
             messages: 0,
@@ -639,19 +652,28 @@ impl<'t> McapOut<'t> {
     fn add_channel(
         &mut self,
         topic: &str,
-        schema_name: &str,
-        schema: &serde_json::Value,
+        schema: Result<ChannelSchema, crate::protobuf::ProtoError>,
     ) -> io::Result<u16> {
-        let data = serde_json::to_vec(schema).unwrap_or_default();
-        let schema_id = self.writer.add_schema(schema_name, "jsonschema", &data)?;
-        let id = self
-            .writer
-            .add_channel(schema_id, topic, "json", &BTreeMap::new())?;
+        let schema = schema.map_err(|e| io::Error::other(format!("{topic}: {e}")))?;
+        let encoding = schema.encoding;
+        let schema_id =
+            self.writer
+                .add_schema(&schema.name, encoding.schema_encoding(), &schema.data)?;
+        let id = self.writer.add_channel(
+            schema_id,
+            topic,
+            encoding.message_encoding(),
+            &BTreeMap::new(),
+        )?;
         let idx = usize::from(id);
         if self.topics.len() <= idx {
             self.topics.resize(idx + 1, String::new());
             self.counts.resize(idx + 1, 0);
             self.sequences.resize(idx + 1, 0);
+            self.codecs.resize(idx + 1, Codec::Json);
+        }
+        if let Some(c) = self.codecs.get_mut(idx) {
+            *c = schema.codec;
         }
         if let Some(t) = self.topics.get_mut(idx) {
             *t = topic.to_string();
@@ -666,22 +688,24 @@ impl<'t> McapOut<'t> {
                 return Ok(id);
             }
         }
-        let (name, schema) = topics::schema(topic).unwrap_or(("", serde_json::json!({})));
-        let id = self.add_channel(topic, name, &schema)?;
+        let schema = ChannelSchema::fixed(self.encoding, topic)
+            .unwrap_or_else(|| ChannelSchema::new(self.encoding, "", &serde_json::json!({})));
+        let id = self.add_channel(topic, schema)?;
         if let Some(s) = slot.and_then(|i| self.fixed.get_mut(i)) {
             *s = id;
         }
         Ok(id)
     }
 
-    /// Writes a message on `channel` whose payload `encode` appends.
+    /// Writes a message on `channel` whose payload `encode` appends with the channel's codec.
     fn emit(
         &mut self,
         channel: u16,
         time_ns: u64,
-        encode: impl FnOnce(&mut Vec<u8>),
+        encode: impl FnOnce(&Codec, &mut Vec<u8>),
     ) -> io::Result<()> {
         let idx = usize::from(channel);
+        let codec = self.codecs.get(idx).unwrap_or(&Codec::Json);
         let sequence = match self.sequences.get_mut(idx) {
             Some(s) => {
                 let seq = *s;
@@ -692,7 +716,7 @@ impl<'t> McapOut<'t> {
         };
         let data = self
             .writer
-            .message(channel, sequence, time_ns, time_ns, encode)?;
+            .message(channel, sequence, time_ns, time_ns, |b| encode(codec, b))?;
         (self.tap)(&Tapped {
             channel,
             topic: self.topics.get(idx).map_or("", |t| t.as_str()),
@@ -709,14 +733,14 @@ impl<'t> McapOut<'t> {
 
     fn can_raw(&mut self, t: u64, frame: &mb_rides::HostFrame) -> io::Result<()> {
         let channel = self.fixed_channel(topics::CAN_RAW)?;
-        self.emit(channel, t, |b| topics::encode_can_raw(b, frame))
+        self.emit(channel, t, |c, b| c.can_raw(b, frame))
     }
 
     fn can_message(&mut self, t: u64, msg: &mb_rides::decode::DecodedMessage) -> io::Result<()> {
         let slot = usize::from(msg.spec.id);
         if self.can.get(slot).is_none_or(|c| c.is_none()) {
-            let (name, schema) = topics::can_message_schema(msg.spec);
-            let id = self.add_channel(&topics::can_message_topic(msg.spec), &name, &schema)?;
+            let schema = ChannelSchema::can_message(self.encoding, msg.spec);
+            let id = self.add_channel(&topics::can_message_topic(msg.spec), schema)?;
             if self.can.len() <= slot {
                 self.can.resize(slot + 1, None);
             }
@@ -726,17 +750,17 @@ impl<'t> McapOut<'t> {
             return Ok(());
         };
         let (channel, layout) = (*channel, std::rc::Rc::clone(layout));
-        self.emit(channel, t, |b| layout.encode(b, msg))
+        self.emit(channel, t, |c, b| c.can_message(b, &layout, msg))
     }
 
     fn sample(&mut self, t: u64, sample: &Sample) -> io::Result<()> {
         let channel = self.fixed_channel(topics::sample_topic(sample))?;
-        self.emit(channel, t, |b| {
-            topics::encode_sample(b, t, sample);
+        self.emit(channel, t, |c, b| {
+            c.sample(b, t, sample);
         })?;
         if let Sample::Attitude(a) = sample {
             let channel = self.fixed_channel(topics::IMU_EULER)?;
-            self.emit(channel, t, |b| topics::encode_euler(b, a))?;
+            self.emit(channel, t, |c, b| c.euler(b, a))?;
         }
         Ok(())
     }

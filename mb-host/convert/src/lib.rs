@@ -9,10 +9,12 @@
 
 pub mod cli;
 pub mod convert;
+pub mod encoding;
 pub mod export;
 pub mod inspect;
 pub mod json;
 pub mod mcap_out;
+pub mod protobuf;
 pub mod topics;
 
 pub use cli::{run_convert, run_export, run_inspect, ConvertArgs, ExportArgs, InspectArgs};

@@ -155,6 +155,10 @@ impl Base64<'_> {
 
 impl Serialize for Base64<'_> {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        // Binary encodings (protobuf `bytes`) take the bytes themselves.
+        if !serializer.is_human_readable() {
+            return serializer.serialize_bytes(self.0);
+        }
         self.with_text(|text| serializer.serialize_str(text))
     }
 }
