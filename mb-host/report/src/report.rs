@@ -32,6 +32,8 @@ pub struct AnalysisSettings {
 pub struct AnalyzedRide {
     /// Session name from mb-rides.
     pub name: String,
+    /// Which box and session (or file) the ride came from.
+    pub key: mb_rides::SessionKey,
     /// First file of the session.
     pub file: String,
     /// Session start (UTC ns), if known.
@@ -85,6 +87,7 @@ pub fn analyze_inputs(
         let (acc, series) = analyzer.finish();
         out.push(AnalyzedRide {
             name,
+            key: session.key.clone(),
             file,
             start_ns: session.start_ns().or(acc.first_ns),
             calibration,
