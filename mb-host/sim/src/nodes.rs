@@ -11,10 +11,7 @@ use scooter_bus::enums::{
     CruiseRequest, DrivingModeRequest, NodeState, RecordingRequest, TpsStatus, TvaError,
     TvaRequest, TvaStatus,
 };
-use scooter_bus::messages::{
-    HmiCommand, HmiHeartbeat, HmiRtcSet, TpsHeartbeat, TpsPosition, TvaCommand, TvaHeartbeat,
-    TvaPosition,
-};
+use scooter_bus::messages::{TpsHeartbeat, TpsPosition, TvaCommand, TvaHeartbeat, TvaPosition};
 use scooter_bus::Frame;
 
 use crate::params::SimParams;
@@ -266,89 +263,68 @@ pub struct HmiInputs {
     pub brake: bool,
 }
 
-/// The virtual dashboard: `HMI_Command` every 50 ms, heartbeat, and the RTC time once at start
-/// and every minute.
+/// The virtual dashboard: the HMI firmware's logic (`hmi::Hmi`), fed every bus frame, with the
+/// rider's requests entered as joystick pushes; the HMI decides what they mean from what it
+/// sees on the bus (set or resume, start or stop, a mode change only at standstill) and sends
+/// `HMI_Command` every 50 ms, its heartbeat, and `HMI_RtcSet` once at start-up (its RTC is
+/// valid).
 #[derive(Debug)]
 pub struct HmiNode {
-    command: Period,
-    heartbeat: Period,
-    rtc: Period,
-    counter: AliveCounter,
-    hb_counter: AliveCounter,
-    held_cruise: (CruiseRequest, u8),
-    held_recording: (RecordingRequest, u8),
+    hmi: hmi::Hmi,
     rtc_epoch_us: u64,
+    clock_sent: bool,
 }
 
 impl HmiNode {
     /// An HMI whose clock reads `rtc_epoch_s` (Unix time) at simulation time 0.
     pub fn new(rtc_epoch_s: u64) -> Self {
         Self {
-            command: Period::new(11_000, 50_000),
-            heartbeat: Period::new(13_000, 100_000),
-            rtc: Period::new(200_000, 60_000_000),
-            counter: AliveCounter::new(),
-            hb_counter: AliveCounter::new(),
-            held_cruise: (CruiseRequest::None, 0),
-            held_recording: (RecordingRequest::None, 0),
+            hmi: hmi::Hmi::new(hmi::eco::ORIGINAL_MODE_REFERENCE),
             rtc_epoch_us: rtc_epoch_s.saturating_mul(1_000_000),
+            clock_sent: false,
         }
     }
 
-    /// Frames due at `now_us`. Button presses in `inputs` are latched until sent 3 times.
+    /// A frame on the bus.
+    pub fn on_frame(&mut self, now_us: u64, frame: &Frame) {
+        self.hmi.on_frame(now_us, frame.id, frame.payload());
+    }
+
+    /// Frames due at `now_us`, after the rider's requests in `inputs` (a mode the HMI does not
+    /// ask for yet is pushed again until the HMI takes it).
     pub fn poll(&mut self, now_us: u64, inputs: &HmiInputs, out: &mut Vec<Frame>) {
-        if inputs.cruise != CruiseRequest::None && self.held_cruise.1 == 0 {
-            self.held_cruise = (inputs.cruise, 3);
+        if !self.clock_sent {
+            self.clock_sent = true;
+            self.hmi
+                .set_clock(now_us, self.unix_time_us(now_us) / 1000, false);
         }
-        if inputs.recording != RecordingRequest::None && self.held_recording.1 == 0 {
-            self.held_recording = (inputs.recording, 3);
+        self.hmi.set_brake(inputs.brake);
+        let mode = match inputs.mode {
+            DrivingModeRequest::Original => Some(hmi::Direction::Left),
+            DrivingModeRequest::VelocityControl => Some(hmi::Direction::Right),
+            DrivingModeRequest::None => None,
+        };
+        let cruise = match inputs.cruise {
+            CruiseRequest::Set | CruiseRequest::Resume => Some(hmi::Direction::Up),
+            CruiseRequest::Cancel => Some(hmi::Direction::Down),
+            CruiseRequest::None => None,
+        };
+        let recording =
+            (inputs.recording != RecordingRequest::None).then_some(hmi::Direction::Press);
+        if inputs.mode != self.hmi.mode_request() {
+            if let Some(push) = mode {
+                self.hmi.on_joystick(now_us, push);
+            }
         }
-        if self.command.due(now_us) {
-            let cruise = if self.held_cruise.1 > 0 {
-                self.held_cruise.0
-            } else {
-                CruiseRequest::None
-            };
-            let recording = if self.held_recording.1 > 0 {
-                self.held_recording.0
-            } else {
-                RecordingRequest::None
-            };
-            self.held_cruise.1 = self.held_cruise.1.saturating_sub(1);
-            self.held_recording.1 = self.held_recording.1.saturating_sub(1);
-            out.push(
-                HmiCommand {
-                    counter: self.counter.next_value(),
-                    driving_mode_request: inputs.mode,
-                    cruise_request: cruise,
-                    recording_request: recording,
-                    brake_active: inputs.brake,
-                }
-                .encode(),
-            );
+        for push in [cruise, recording].into_iter().flatten() {
+            self.hmi.on_joystick(now_us, push);
         }
-        if self.heartbeat.due(now_us) {
-            out.push(
-                HmiHeartbeat {
-                    counter: self.hb_counter.next_value(),
-                    node_state: NodeState::Operational,
-                    uptime_s: uptime(now_us),
-                    software_major: SW_VERSION.0,
-                    software_minor: SW_VERSION.1,
-                }
-                .encode(),
-            );
-        }
-        if self.rtc.due(now_us) {
-            let t = self.rtc_epoch_us + now_us;
-            out.push(
-                HmiRtcSet {
-                    unix_time_s: u32::try_from(t / 1_000_000).unwrap_or(u32::MAX),
-                    milliseconds: ((t / 1000) % 1000) as u16,
-                }
-                .encode(),
-            );
-        }
+        self.hmi.poll(now_us, |f| out.push(f));
+    }
+
+    /// What the dashboard shows at `now_us`.
+    pub fn screen(&self, now_us: u64) -> hmi::Screen {
+        self.hmi.screen(now_us)
     }
 
     /// Unix time in us at simulation time `now_us`.

@@ -624,6 +624,7 @@ impl<'a> World<'a> {
                 }
             }
             self.tva.on_frame(t_us, frame);
+            self.hmi.on_frame(t_us, frame);
             if *origin != Origin::MeasurementBox {
                 self.mb.on_frame(sink, t_us, frame);
             }
