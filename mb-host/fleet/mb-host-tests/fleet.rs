@@ -13,7 +13,9 @@ fn run(args: &[&std::ffi::OsStr]) -> Output {
 }
 
 fn sample(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample-logs").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../sample-logs")
+        .join(name)
 }
 
 #[test]
@@ -32,16 +34,29 @@ fn export_parquet_then_fleet_json() {
     assert!(err.contains("2 ride(s) added, 0 replaced"), "{err}");
 
     let out = run(&["fleet".as_ref(), data.as_os_str(), "--json".as_ref()]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     let rows = v["rows"].as_array().unwrap();
-    let modes: Vec<&str> = rows.iter().map(|r| r["driving_mode"].as_str().unwrap()).collect();
+    let modes: Vec<&str> = rows
+        .iter()
+        .map(|r| r["driving_mode"].as_str().unwrap())
+        .collect();
     assert_eq!(modes, ["original", "vc"]);
-    assert!(rows.iter().all(|r| r["rides"] == 1 && r["fuel_l"].as_f64().unwrap() > 0.0));
+    assert!(rows
+        .iter()
+        .all(|r| r["rides"] == 1 && r["fuel_l"].as_f64().unwrap() > 0.0));
 
     let out = run(&["fleet".as_ref(), data.as_os_str()]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("l/100km") && text.contains("VC saving"), "{text}");
+    assert!(
+        text.contains("l/100km") && text.contains("VC saving"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -57,8 +72,18 @@ fn a_damaged_log_exports_what_is_intact_with_status_3() {
     let log = dir.path().join("damaged.MBL");
     std::fs::write(&log, bytes).unwrap();
     let data = dir.path().join("fleet");
-    let out = run(&["export".as_ref(), "--parquet".as_ref(), data.as_os_str(), log.as_os_str()]);
-    assert_eq!(out.status.code(), Some(3), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run(&[
+        "export".as_ref(),
+        "--parquet".as_ref(),
+        data.as_os_str(),
+        log.as_os_str(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let out = run(&["fleet".as_ref(), data.as_os_str(), "--json".as_ref()]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     assert_eq!(v["rows"][0]["rides"], 1);
@@ -83,6 +108,11 @@ fn parquet_and_candump_are_exclusive_and_candump_still_works() {
         "-o".as_ref(),
         log.as_os_str(),
     ]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(std::fs::metadata(&log).unwrap().len() > 0);
 }

@@ -136,7 +136,10 @@ impl DatasetWriter {
         })?;
         let mut existing: BTreeMap<(Table, String), Vec<PathBuf>> = BTreeMap::new();
         for table in Table::ALL {
-            for file in partition_files(&root.join(table.name()))?.into_iter().flat_map(|p| p.files) {
+            for file in partition_files(&root.join(table.name()))?
+                .into_iter()
+                .flat_map(|p| p.files)
+            {
                 if let Some(name) = file.file_name().and_then(|n| n.to_str()) {
                     existing
                         .entry((table, name.to_string()))
@@ -153,7 +156,12 @@ impl DatasetWriter {
 
     /// Writes one ride's table. The file appears complete or not at all (written beside it
     /// under a hidden name, then renamed), and the ride's old files elsewhere are removed.
-    pub fn write(&mut self, table: Table, place: &RidePlace, df: &mut DataFrame) -> Result<Written> {
+    pub fn write(
+        &mut self,
+        table: Table,
+        place: &RidePlace,
+        df: &mut DataFrame,
+    ) -> Result<Written> {
         let dir = self.root.join(table.name()).join(place.partition());
         fs::create_dir_all(&dir).map_err(|source| Error::Write {
             path: dir.clone(),
@@ -291,18 +299,22 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut w = DatasetWriter::open(dir.path()).unwrap();
         assert_eq!(
-            w.write(Table::Rides, &place("unknown"), &mut frame(1.0)).unwrap(),
+            w.write(Table::Rides, &place("unknown"), &mut frame(1.0))
+                .unwrap(),
             Written::Added
         );
         // A new writer (a later export) sees the file and moves the ride.
         let mut w = DatasetWriter::open(dir.path()).unwrap();
         assert_eq!(
-            w.write(Table::Rides, &place("vc"), &mut frame(2.0)).unwrap(),
+            w.write(Table::Rides, &place("vc"), &mut frame(2.0))
+                .unwrap(),
             Written::Replaced
         );
         let parts = partition_files(&dir.path().join("rides")).unwrap();
         assert_eq!(parts.len(), 1, "{parts:?}");
-        assert!(parts[0].dir.ends_with("box=00000000000000a1/date=2026-05-03/mode=vc"));
+        assert!(parts[0]
+            .dir
+            .ends_with("box=00000000000000a1/date=2026-05-03/mode=vc"));
         assert_eq!(parts[0].files.len(), 1);
     }
 

@@ -92,7 +92,10 @@ pub fn place_of(ride: &AnalyzedRide, summary: &RideSummary) -> RidePlace {
 }
 
 /// The three tables of one ride, identity columns first.
-pub fn ride_tables(ride: &AnalyzedRide, summary: &RideSummary) -> Result<(RidePlace, [DataFrame; 3])> {
+pub fn ride_tables(
+    ride: &AnalyzedRide,
+    summary: &RideSummary,
+) -> Result<(RidePlace, [DataFrame; 3])> {
     let place = place_of(ride, summary);
     // The folder carries the ride's mode; its files carry it as `driving_mode`.
     let rides = tables::rides_frame(std::slice::from_ref(summary))?.drop("mode")?;
@@ -106,7 +109,11 @@ pub fn ride_tables(ride: &AnalyzedRide, summary: &RideSummary) -> Result<(RidePl
     };
     Ok((
         place.clone(),
-        [with_identity(rides)?, with_identity(cycles)?, with_identity(samples)?],
+        [
+            with_identity(rides)?,
+            with_identity(cycles)?,
+            with_identity(samples)?,
+        ],
     ))
 }
 

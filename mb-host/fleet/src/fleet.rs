@@ -166,7 +166,9 @@ fn aggregate_partition(partition: &Partition) -> Result<Vec<(GroupKey, GroupAcc)
                     col("co2_g").count().alias("co2_n"),
                     both("fuel_ml", "distance_km").sum().alias("fuel_both_sum"),
                     both("fuel_ml", "distance_km").count().alias("both_n"),
-                    both("distance_km", "fuel_ml").sum().alias("distance_both_sum"),
+                    both("distance_km", "fuel_ml")
+                        .sum()
+                        .alias("distance_both_sum"),
                     col("l_per_100km").count().alias("lpk_n"),
                     col("l_per_100km").mean().alias("lpk_mean"),
                     col("l_per_100km").var(1).alias("lpk_var"),
@@ -194,7 +196,10 @@ fn read_groups(df: &DataFrame, dir: &Path) -> Result<Vec<(GroupKey, GroupAcc)>> 
         Ok(c.f64()?.into_iter().collect())
     };
     let count = |name: &str| -> Result<Vec<u64>> {
-        Ok(number(name)?.into_iter().map(|v| v.unwrap_or(0.0) as u64).collect())
+        Ok(number(name)?
+            .into_iter()
+            .map(|v| v.unwrap_or(0.0) as u64)
+            .collect())
     };
     let (boxes, months, modes) = (text(KEYS[0])?, text(KEYS[1])?, text(KEYS[2])?);
     let (vmin, vmax) = (number("version_min")?, number("version_max")?);
@@ -266,7 +271,10 @@ fn rows(groups: &BTreeMap<GroupKey, GroupAcc>) -> Vec<FleetRow> {
                 (Some(o), Some(v)) => saving(&o, &v),
                 _ => None,
             };
-            let l_per_100km = match (g.fuel_with_distance_ml.value(), g.distance_with_fuel_km.value()) {
+            let l_per_100km = match (
+                g.fuel_with_distance_ml.value(),
+                g.distance_with_fuel_km.value(),
+            ) {
                 (Some(f), Some(d)) if d != 0.0 => Some(f / (10.0 * d)),
                 _ => None,
             };
@@ -348,4 +356,3 @@ pub fn render_text(report: &FleetReport) -> String {
     let _ = writeln!(out, "{} partition(s)", report.partitions);
     out
 }
-

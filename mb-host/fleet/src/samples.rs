@@ -54,10 +54,16 @@ fn end_s(series: &RideSeries) -> f64 {
 
 /// The resampled signals of one ride (series kept by the analysis), without identity columns.
 pub fn samples_frame(series: &RideSeries) -> Result<DataFrame> {
-    let velocity: Vec<(f64, (f64, f64))> =
-        series.velocity.iter().map(|&(t, set, measured)| (t, (set, measured))).collect();
-    let throttle: Vec<(f64, (Option<f64>, Option<f64>))> =
-        series.throttle.iter().map(|&(t, grip, valve)| (t, (grip, valve))).collect();
+    let velocity: Vec<(f64, (f64, f64))> = series
+        .velocity
+        .iter()
+        .map(|&(t, set, measured)| (t, (set, measured)))
+        .collect();
+    let throttle: Vec<(f64, (Option<f64>, Option<f64>))> = series
+        .throttle
+        .iter()
+        .map(|&(t, grip, valve)| (t, (grip, valve)))
+        .collect();
     let cycles: Vec<(f64, (Option<f64>, Option<f64>))> = series
         .cycles
         .iter()
@@ -65,11 +71,12 @@ pub fn samples_frame(series: &RideSeries) -> Result<DataFrame> {
         .collect();
     let ignition = &series.ignition;
 
-    let n = if velocity.is_empty() && cycles.is_empty() && throttle.is_empty() && ignition.is_empty() {
-        0
-    } else {
-        (end_s(series) * SAMPLE_RATE_HZ).floor() as usize + 1
-    };
+    let n =
+        if velocity.is_empty() && cycles.is_empty() && throttle.is_empty() && ignition.is_empty() {
+            0
+        } else {
+            (end_s(series) * SAMPLE_RATE_HZ).floor() as usize + 1
+        };
     let (mut v, mut th, mut cy, mut ig) = (
         Hold::new(&velocity),
         Hold::new(&throttle),
@@ -120,8 +127,18 @@ mod tests {
             ..RideSeries::default()
         };
         let df = samples_frame(&series).unwrap();
-        assert_eq!(df.height(), 3, "0.0, 0.1, 0.2 s: the last event is at 0.25 s");
-        let v: Vec<Option<f64>> = df.column("velocity_kmh").unwrap().f64().unwrap().into_iter().collect();
+        assert_eq!(
+            df.height(),
+            3,
+            "0.0, 0.1, 0.2 s: the last event is at 0.25 s"
+        );
+        let v: Vec<Option<f64>> = df
+            .column("velocity_kmh")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .into_iter()
+            .collect();
         assert_eq!(v, [None, Some(18.0), Some(18.0)]);
         let a: Vec<Option<f64>> = df
             .column("ignition_advance_deg_btdc")

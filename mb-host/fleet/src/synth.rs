@@ -108,7 +108,11 @@ pub fn analyze(ride: &SynthRide) -> (AnalyzedRide, RideSummary) {
             analyzer.feed(
                 ns(t),
                 &Sample::Velocity(Velocity {
-                    set_kmh: if ride.mode == Mode::Vc { cruise_kmh } else { 0.0 },
+                    set_kmh: if ride.mode == Mode::Vc {
+                        cruise_kmh
+                    } else {
+                        0.0
+                    },
                     measured_kmh: v,
                     rear_kmh: v * 1.01,
                     front_valid: true,
@@ -192,7 +196,9 @@ pub fn season(rides: usize, boxes: u64, months: u32, mean_duration_s: f64) -> Ve
             SynthRide {
                 device_id,
                 session: per_box + 1,
-                start_unix_s: JAN_2026 + (i64::from(month) * 31 + day as i64) * 86_400 + hour as i64 * 3600,
+                start_unix_s: JAN_2026
+                    + (i64::from(month) * 31 + day as i64) * 86_400
+                    + hour as i64 * 3600,
                 mode: if (per_box / months) % 2 == 0 {
                     Mode::Original
                 } else {

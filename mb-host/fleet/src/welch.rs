@@ -86,8 +86,8 @@ pub fn saving(original: &Moments, vc: &Moments) -> Option<Saving> {
     if se <= 0.0 || original.mean == 0.0 {
         return None;
     }
-    let df = (a + b).powi(2)
-        / (a.powi(2) / (original.n - 1) as f64 + b.powi(2) / (vc.n - 1) as f64);
+    let df =
+        (a + b).powi(2) / (a.powi(2) / (original.n - 1) as f64 + b.powi(2) / (vc.n - 1) as f64);
     let diff = original.mean - vc.mean;
     let half = t_975(df) * se;
     let percent = |x: f64| 100.0 * x / original.mean;
@@ -116,7 +116,11 @@ mod tests {
         ];
         for (df, exact, tolerance) in table {
             let rel = (t_975(df) - exact).abs() / exact;
-            assert!(rel < tolerance, "df {df}: {} vs {exact} ({rel:e})", t_975(df));
+            assert!(
+                rel < tolerance,
+                "df {df}: {} vs {exact} ({rel:e})",
+                t_975(df)
+            );
         }
     }
 

@@ -53,10 +53,16 @@ fn the_sql_file_on_datafusion_and_spark_equals_fleet() {
     dataset(dir.path());
     let fleet = fleet_rows(dir.path());
     // The dataset has what the comparison must cover: savings, and rows without one.
-    let with_saving = fleet.iter().filter(|r| !r["vc_saving_percent"].is_null()).count();
+    let with_saving = fleet
+        .iter()
+        .filter(|r| !r["vc_saving_percent"].is_null())
+        .count();
     assert!(with_saving >= 12, "{with_saving} rows with a saving");
     assert!(fleet.iter().any(|r| r["vc_saving_percent"].is_null()));
-    assert!(fleet.iter().any(|r| r["ride_l_per_100km_sd"].is_null()), "a lone ride");
+    assert!(
+        fleet.iter().any(|r| r["ride_l_per_100km_sd"].is_null()),
+        "a lone ride"
+    );
     for engine in ["datafusion", "spark"] {
         let Some(run) = common::run_sql(engine, &[dir.path()]) else {
             continue;

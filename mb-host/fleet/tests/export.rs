@@ -66,10 +66,20 @@ fn export_writes_reports_figures_and_replaces_or_appends_rides() {
         assert_eq!(fuel.get(i), r.fuel_ml, "{}", r.file);
         assert!(ride_ids.get(i).unwrap().contains("-s"), "a box session id");
     }
-    for column in ["schema_version", "box_id", "ride_month", "driving_mode", "co2_g", "l_per_100km"] {
+    for column in [
+        "schema_version",
+        "box_id",
+        "ride_month",
+        "driving_mode",
+        "co2_g",
+        "l_per_100km",
+    ] {
         assert!(rides.column(column).is_ok(), "rides has {column}");
     }
-    assert!(rides.column("mode").is_err(), "the partition name is not repeated in the files");
+    assert!(
+        rides.column("mode").is_err(),
+        "the partition name is not repeated in the files"
+    );
 
     // One cycles row per injection; samples on the 10 Hz grid.
     let cycles = read_table(dir.path(), Table::Cycles);
@@ -97,7 +107,13 @@ fn export_writes_reports_figures_and_replaces_or_appends_rides() {
     let f = fleet(dir.path()).unwrap();
     assert_eq!(f.rows.iter().map(|r| r.rides).sum::<u64>(), 3);
     let rides = read_table(dir.path(), Table::Rides);
-    let distance: f64 = rides.column("distance_km").unwrap().f64().unwrap().sum().unwrap();
+    let distance: f64 = rides
+        .column("distance_km")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .sum()
+        .unwrap();
     let fleet_distance: f64 = f.rows.iter().filter_map(|r| r.distance_km).sum();
     assert!((distance - fleet_distance).abs() < 1e-9 * distance);
 }
@@ -113,7 +129,9 @@ fn fleet_names_a_folder_without_a_dataset() {
 #[test]
 fn fleet_refuses_another_schema_version() {
     let dir = tempfile::tempdir().unwrap();
-    let part = dir.path().join("rides/box=00000000000000a1/date=2026-01-01/mode=vc");
+    let part = dir
+        .path()
+        .join("rides/box=00000000000000a1/date=2026-01-01/mode=vc");
     std::fs::create_dir_all(&part).unwrap();
     let mut df = polars::df!(
         "schema_version" => [99i64],
