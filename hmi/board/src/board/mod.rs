@@ -1,4 +1,4 @@
-//! Bare-metal part of the binary (STM32H7B3LI). The pin map is in the crate README.
+//! Bare-metal part of the binary (STM32H7B3LI). The pin map is in hmi/README.md.
 
 mod clocks;
 mod display;

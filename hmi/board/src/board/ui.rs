@@ -7,7 +7,8 @@ use embassy_stm32::can::{Can, Frame};
 use embassy_stm32::gpio::Input;
 use embassy_time::{with_timeout, Duration, Instant, Ticker};
 use embedded_can::Id;
-use hmi::{Framebuffer, Hmi, Joystick, JoystickLevels};
+use hmi::{Framebuffer, Hmi, Joystick, JoystickLevels, JoystickOutcome};
+use scooter_bus::enums::{CruiseRequest, DrivingModeRequest, RecordingRequest};
 
 use super::display::Display;
 use super::log;
@@ -58,8 +59,8 @@ pub async fn run(mut io: Io<'_>) -> ! {
                 let now_us = Instant::now().as_micros();
                 hmi.set_brake(io.brake.is_high());
                 if let Some(direction) = joystick.sample(io.joystick.levels()) {
-                    let _outcome = hmi.on_joystick(now_us, direction);
-                    log::info!("joystick push");
+                    let outcome = hmi.on_joystick(now_us, direction);
+                    log::info!("joystick: {=str}", outcome_name(outcome));
                 }
                 let mut due: [Option<scooter_bus::Frame>; 4] = [None; 4];
                 let mut n = 0;
@@ -92,5 +93,19 @@ pub async fn run(mut io: Io<'_>) -> ! {
             // Bus errors surface to the logic as missing frames (timeouts).
             Either::Second(Err(_)) => {}
         }
+    }
+}
+
+/// What a push did, for the log.
+fn outcome_name(outcome: JoystickOutcome) -> &'static str {
+    match outcome {
+        JoystickOutcome::Cruise(CruiseRequest::Set) => "cruise set",
+        JoystickOutcome::Cruise(CruiseRequest::Resume) => "cruise resume",
+        JoystickOutcome::Cruise(_) => "cruise cancel",
+        JoystickOutcome::Mode(DrivingModeRequest::Original) => "mode original",
+        JoystickOutcome::Mode(_) => "mode VC",
+        JoystickOutcome::Recording(RecordingRequest::Start) => "recording start",
+        JoystickOutcome::Recording(_) => "recording stop",
+        JoystickOutcome::Refused(_) => "mode change refused while moving",
     }
 }
