@@ -112,7 +112,7 @@ mod tests {
             (5.0, 2.570_582, 5e-4),
             (10.0, 2.228_139, 5e-5),
             (30.0, 2.042_272, 1e-6),
-            (1e9, Z_975, 1e-9),
+            (120.0, 1.979_930, 1e-6),
         ];
         for (df, exact, tolerance) in table {
             let rel = (t_975(df) - exact).abs() / exact;
