@@ -8,6 +8,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use mb_rides::mb_log::{EventCode, RecordKind};
 use mb_rides::{discover, Issue, IssueKind, Outcome, Record, Rides, Session, SessionKey};
 
 use crate::convert::ConvertError;
@@ -58,6 +59,8 @@ pub struct SessionReport {
     pub can_ids: Vec<CanIdReport>,
     /// Silences longer than [`GAP_THRESHOLD_NS`].
     pub gaps: Vec<GapReport>,
+    /// Every change of the MECU's fail-safe state the box logged (its `FailSafe` events).
+    pub fail_safe: Vec<FailSafeReport>,
     pub dropped_records: u64,
     pub bad_blocks: Vec<IssueReport>,
     /// Every issue (bad blocks included).
@@ -87,6 +90,16 @@ pub struct CanIdReport {
     pub name: Option<&'static str>,
     pub count: u64,
     pub rate_hz: f64,
+}
+
+/// One logged change of the MECU's fail-safe state.
+#[derive(Debug, Clone, Serialize)]
+pub struct FailSafeReport {
+    pub utc: String,
+    /// Fail-safe class 0..4 (0: the errors cleared).
+    pub class: u32,
+    /// Active error IDs 1..6.
+    pub error_ids: Vec<u8>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -146,6 +159,7 @@ fn inspect_session(session: &Session) -> SessionReport {
     let mut ids: BTreeMap<(bool, u32), u64> = BTreeMap::new();
     let mut issues = Vec::new();
     let mut gaps = Vec::new();
+    let mut fail_safe = Vec::new();
     let mut dropped = 0u64;
     let mut first: Option<u64> = None;
     let mut last: Option<u64> = None;
@@ -161,6 +175,15 @@ fn inspect_session(session: &Session) -> SessionReport {
                 continue;
             }
             Record::Can(frame) => *ids.entry((frame.extended, frame.id)).or_default() += 1,
+            Record::Box(RecordKind::Event(e)) if e.code == EventCode::FailSafe => {
+                fail_safe.push(FailSafeReport {
+                    utc: utc(timed.time_ns),
+                    class: e.arg0,
+                    error_ids: (1..=6u8)
+                        .filter(|id| e.arg1 & (1 << (id - 1)) != 0)
+                        .collect(),
+                });
+            }
             Record::Box(_) => {}
         }
         let t = timed.time_ns;
@@ -243,6 +266,7 @@ fn inspect_session(session: &Session) -> SessionReport {
         records,
         can_ids,
         gaps,
+        fail_safe,
         dropped_records: dropped,
         bad_blocks,
         issues,
@@ -340,6 +364,17 @@ pub fn render_text(report: &InspectReport) -> String {
         let _ = writeln!(o, "  gaps      {}", s.gaps.len());
         for g in &s.gaps {
             let _ = writeln!(o, "    {} for {:.3} s", g.start_utc, g.duration_s);
+        }
+        let _ = writeln!(o, "  fail-safe {}", s.fail_safe.len());
+        for f in &s.fail_safe {
+            let ids: Vec<String> = f.error_ids.iter().map(u8::to_string).collect();
+            let _ = writeln!(
+                o,
+                "    {} class {} error IDs {}",
+                f.utc,
+                f.class,
+                ids.join(",")
+            );
         }
         let _ = writeln!(o, "  dropped   {} record(s)", s.dropped_records);
         let _ = writeln!(o, "  bad blocks {}", s.bad_blocks.len());
