@@ -55,15 +55,48 @@ pub struct InspectArgs {
 
 #[derive(Debug, Args)]
 pub struct ExportArgs {
-    /// Log files, folders and SD-card images, in any mix.
+    /// Log files, folders and SD-card images, in any mix; CAN logs of other tools too
+    /// (candump, ASC, BLF, TRC, GVRET CSV), recognised by content.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
-    /// Write a can-utils `candump -L` log (the only export format).
-    #[arg(long, required = true)]
+    /// The log format to write. Every format keeps absolute time (BLF, ASC and TRC as a start
+    /// date plus offsets); direction, remote, error and CAN FD frames where the format has them.
+    #[arg(long, value_enum, default_value_t = ExportFormat::Candump)]
+    pub format: ExportFormat,
+    /// Same as `--format candump`.
+    #[arg(long, hide = true, conflicts_with = "format")]
     pub candump: bool,
-    /// Output file (`-` = stdout).
+    /// Output file (`-` = stdout; not for blf, which writes its header last).
     #[arg(short, long)]
     pub output: PathBuf,
+}
+
+/// The formats `mb-host export` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportFormat {
+    /// can-utils `candump -L` log (canplayer, SavvyCAN, python-can); microseconds
+    Candump,
+    /// Vector ASCII log (CANalyzer, CANoe, python-can); start date plus microseconds
+    Asc,
+    /// Vector binary log (CANalyzer, CANoe, python-can); start date plus nanoseconds
+    Blf,
+    /// PEAK trace 2.1 (PCAN-View, PCAN-Explorer, python-can); start date plus microseconds
+    Trc,
+    /// SavvyCAN native CSV (GVRET); microseconds since 1970 (no remote or error frames)
+    Gvret,
+}
+
+impl From<ExportFormat> for mb_rides::mb_formats::Format {
+    fn from(f: ExportFormat) -> Self {
+        use mb_rides::mb_formats::Format;
+        match f {
+            ExportFormat::Candump => Format::Candump,
+            ExportFormat::Asc => Format::Asc,
+            ExportFormat::Blf => Format::Blf,
+            ExportFormat::Trc => Format::Trc,
+            ExportFormat::Gvret => Format::Gvret,
+        }
+    }
 }
 
 fn print_issue(issue: &mb_rides::Issue) {
@@ -114,10 +147,20 @@ pub fn run_inspect(args: InspectArgs) -> Result<Outcome, ConvertError> {
 }
 
 pub fn run_export(args: ExportArgs) -> Result<Outcome, ConvertError> {
-    // `--candump` is required by clap: it is the only format.
-    let summary = crate::export_candump(&args.inputs, &args.output, &mut print_issue)?;
+    let format = mb_rides::mb_formats::Format::from(args.format);
+    let summary = crate::export::export(&args.inputs, format, &args.output, &mut print_issue)?;
+    if summary.skipped > 0 {
+        eprintln!(
+            "warning: {} remote or error frame(s) not written: {format} has none",
+            summary.skipped
+        );
+    }
     if args.output.as_os_str() != "-" {
-        eprintln!("{} CAN frames -> {}", summary.frames, args.output.display());
+        eprintln!(
+            "{} CAN frames -> {} ({format})",
+            summary.frames,
+            args.output.display()
+        );
     }
     Ok(summary.outcome())
 }

@@ -27,7 +27,7 @@ mod lines;
 mod reader;
 mod time;
 pub mod trc;
-mod writer;
+pub mod writer;
 
 pub use frame::{Direction, HostFrame, Interface};
 pub use reader::{Event, FileReader, Issue, Reader, TimedFrame};
