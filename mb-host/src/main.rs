@@ -35,6 +35,10 @@ enum Command {
     Capture(mb_capture::CaptureArgs),
     /// Send a recorded log onto a SocketCAN interface with its original timing.
     Replay(mb_capture::ReplayArgs),
+    /// Serve the bus and the ride to Foxglove as they happen (Foxglove WebSocket): from a
+    /// SocketCAN interface (--iface) or recorded logs at their timing (--replay); the topics of
+    /// `convert`, in JSON or protobuf.
+    Live(mb_live::LiveArgs),
 }
 
 /// A failed command's error, whatever crate it came from.
@@ -55,6 +59,7 @@ fn run(command: Command) -> Result<Outcome, Failure> {
             mb_capture::run_capture(args)?
         }
         Command::Replay(args) => mb_capture::run_replay(args)?,
+        Command::Live(args) => mb_live::run_live(args)?,
     })
 }
 
