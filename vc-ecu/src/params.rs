@@ -165,6 +165,33 @@ pub const PI_STALL_ACCEL_KMH_S: f32 = 0.3;
 /// charges only for the deviation the P term cannot close, not over the whole approach.
 pub const PI_APPROACH_HORIZON_S: f32 = 2.0;
 
+/// Steady-state air-charge demand (the demand side of [`crate::throttle_map`], %) that holds
+/// the nominal scooter (80 kg rider, still air, level road, the calibrated engine) at a speed,
+/// km/h: the road-load calibration the velocity controller feeds forward, so that Eq. 10's
+/// integrator only trims the residual of an actual load that differs from it.
+///
+/// Source (choice): the settled valve openings of the nominal step test in `mb-sim` (10, 20,
+/// 30, 40, 45 km/h: 18.7, 22.1, 28.3, 40.8, 50.4 %) read back through the valve
+/// characteristic. On the scooter it is measured once like the characteristic: hold each speed
+/// on level road in still air and record the valve opening.
+pub const ROAD_LOAD_DEMAND: [(f32, f32); 6] = [
+    (0.0, 0.0),
+    (10.0, 16.8),
+    (20.0, 21.8),
+    (30.0, 32.6),
+    (40.0, 55.9),
+    (45.0, 70.1),
+];
+
+/// Share of [`ROAD_LOAD_DEMAND`] fed forward (choice, 1 = the whole nominal road load).
+pub const PI_FEED_FORWARD_SHARE: f32 = 1.0;
+
+/// Above the set velocity the feed-forward fades linearly to nothing at this overspeed, km/h
+/// (choice: the requirement's overshoot tolerance, so that a load lighter than calibrated, a
+/// tail wind or a light rider, cannot hold the scooter more than that above the set velocity
+/// while the integrator trims the excess; it acts as a steeper P term on the overspeed side).
+pub const PI_FEED_FORWARD_FADE_KMH: f32 = 0.3;
+
 // ---------------------------------------------------------------------------------------------
 // Wheel speed (choices; see the crate README for the reasoning)
 // ---------------------------------------------------------------------------------------------

@@ -42,6 +42,15 @@
 //!   (the windup that made a lighter load than calibrated overshoot). The acceleration is the
 //!   measured velocity's difference per control period, first-order filtered
 //!   ([`crate::params::PI_ACCEL_FILTER_S`]).
+//! * Feed-forward (not in the paper): the demand is Eq. 10 plus the nominal road load at the
+//!   set velocity from the MECU's calibration ([`crate::params::ROAD_LOAD_DEMAND`], see
+//!   [`feed_forward`]), so the P term hands over from full power to a demand near the
+//!   steady-state one and the integrator only trims the residual of a load that differs from
+//!   the calibration (its limits apply to feed-forward + I, so it may go negative). Above the
+//!   set velocity the feed-forward fades out linearly, gone at
+//!   [`crate::params::PI_FEED_FORWARD_FADE_KMH`] (0.3 km/h) of overspeed, so a lighter load
+//!   than calibrated cannot hold the scooter over the set point, and the overspeed reset leaves
+//!   the P term alone as before.
 //! * Output: Eq. 10's `Pos_thr` is read as an air-charge demand and turned into a valve
 //!   opening by [`crate::throttle_map`] (the paper's simulation had a linear throttle; the
 //!   real butterfly is strongly progressive). Limits and conditional integration apply to the
@@ -59,7 +68,8 @@
 
 use crate::params::{
     PiParamSet, PiParams, CONTROL_PERIOD_S, PI_ACCEL_FILTER_S, PI_APPROACH_HORIZON_S,
-    PI_STALL_ACCEL_KMH_S, V_MAX_KMH,
+    PI_FEED_FORWARD_FADE_KMH, PI_FEED_FORWARD_SHARE, PI_STALL_ACCEL_KMH_S, ROAD_LOAD_DEMAND,
+    V_MAX_KMH,
 };
 use crate::throttle_map::valve_for_demand;
 
@@ -104,6 +114,22 @@ pub fn gains(p: &PiParams, v_sc_kmh: f32, v_set_kmh: f32) -> Gains {
     }
 }
 
+/// The demand fed forward at set velocity `v_set_kmh`, %: the calibrated nominal road load
+/// ([`ROAD_LOAD_DEMAND`], linear between its points, held beyond them) times
+/// [`PI_FEED_FORWARD_SHARE`]. NaN reads 0.
+pub fn feed_forward(v_set_kmh: f32) -> f32 {
+    let v = clamp_speed(v_set_kmh);
+    let mut demand = ROAD_LOAD_DEMAND[ROAD_LOAD_DEMAND.len() - 1].1;
+    for w in ROAD_LOAD_DEMAND.windows(2) {
+        let ((v0, d0), (v1, d1)) = (w[0], w[1]);
+        if v <= v1 {
+            demand = d0 + (v - v0) / (v1 - v0) * (d1 - d0);
+            break;
+        }
+    }
+    demand * PI_FEED_FORWARD_SHARE
+}
+
 fn clamp_speed(v: f32) -> f32 {
     // NaN reads 0 (the `>` fails).
     if v > 0.0 {
@@ -124,9 +150,11 @@ pub struct PiStep {
     pub integrator_enabled: bool,
     /// Clamped P term, %.
     pub p_term: f32,
-    /// Clamped I term, %.
+    /// Clamped I term, %: the trim of the feed-forward, so it may be negative.
     pub i_term: f32,
-    /// Pos_thr = P + I, the air-charge demand, 0..100 %.
+    /// The calibrated road load fed forward ([`feed_forward`]), %.
+    pub feed_forward_pct: f32,
+    /// Pos_thr = feed-forward + P + I, the air-charge demand, 0..100 %.
     pub demand_pct: f32,
     /// The valve opening for that demand ([`crate::throttle_map`]), 0..100 %: the command.
     pub throttle_pct: f32,
@@ -227,18 +255,28 @@ impl VelocityController {
         // Approach hold: the P term is already closing the deviation.
         let approaching = dev > 0.0 && accel * PI_APPROACH_HORIZON_S >= dev;
         let p_term = (g.kp * dev).clamp(p.p_term_min, p.p_term_max);
+        // Above the set velocity the feed-forward fades out, gone at the overshoot tolerance, so
+        // a load lighter than calibrated cannot hold the scooter above it.
+        let fade = if dev < 0.0 {
+            (1.0 + dev / PI_FEED_FORWARD_FADE_KMH).max(0.0)
+        } else {
+            1.0
+        };
+        let ff = feed_forward(v_set_kmh) * fade;
+        // The I-term limits apply to feed-forward + I: the integrator trims the calibration.
+        let (i_lo, i_hi) = (p.i_term_min - ff, p.i_term_max - ff);
 
         if enabled {
             // State limits that keep K_I * S inside the I-term limits.
             let (lo, hi) = if g.ki > 0.0 {
-                (p.i_term_min / g.ki, p.i_term_max / g.ki)
+                (i_lo / g.ki, i_hi / g.ki)
             } else {
                 (0.0, 0.0)
             };
             let held = self.integral.clamp(lo, hi);
             let step = if approaching { 0.0 } else { dev };
             let candidate = (held + step).clamp(lo, hi);
-            let total = p_term + g.ki * candidate;
+            let total = ff + p_term + g.ki * candidate;
             let deeper_high = total > THROTTLE_MAX_PCT && candidate > held;
             let deeper_low = total < THROTTLE_MIN_PCT && candidate < held;
             self.integral = if deeper_high || deeper_low {
@@ -250,14 +288,15 @@ impl VelocityController {
             self.integral = 0.0;
         }
 
-        let i_term = (g.ki * self.integral).clamp(p.i_term_min, p.i_term_max);
-        let demand = (p_term + i_term).clamp(THROTTLE_MIN_PCT, THROTTLE_MAX_PCT);
+        let i_term = (g.ki * self.integral).clamp(i_lo, i_hi);
+        let demand = (ff + p_term + i_term).clamp(THROTTLE_MIN_PCT, THROTTLE_MAX_PCT);
         PiStep {
             dev_kmh: dev,
             gains: g,
             integrator_enabled: enabled,
             p_term,
             i_term,
+            feed_forward_pct: ff,
             demand_pct: demand,
             throttle_pct: valve_for_demand(demand),
         }
@@ -307,8 +346,67 @@ mod tests {
         assert!(close(s.p_term, kp * 3.0));
         assert!(close(c.integral(), 3.0));
         assert!(close(s.i_term, ki * 3.0));
-        assert!(close(s.demand_pct, kp * 3.0 + ki * 3.0));
-        assert!(close(s.throttle_pct, valve_for_demand(kp * 3.0 + ki * 3.0)));
+        // Feed-forward at 30 km/h: the calibration's point times the share.
+        let ff = 32.6 * PI_FEED_FORWARD_SHARE;
+        assert!(close(s.feed_forward_pct, ff));
+        assert!(close(s.demand_pct, ff + kp * 3.0 + ki * 3.0));
+        assert!(close(
+            s.throttle_pct,
+            valve_for_demand(ff + kp * 3.0 + ki * 3.0)
+        ));
+    }
+
+    #[test]
+    fn feed_forward_interpolates_the_road_load_calibration() {
+        // At the calibration's points, between them, and outside its range.
+        for &(v, d) in &ROAD_LOAD_DEMAND {
+            assert!(close(feed_forward(v), d * PI_FEED_FORWARD_SHARE), "{v}");
+        }
+        let mid = (ROAD_LOAD_DEMAND[2].1 + ROAD_LOAD_DEMAND[3].1) / 2.0;
+        assert!(close(feed_forward(25.0), mid * PI_FEED_FORWARD_SHARE));
+        assert_eq!(feed_forward(-3.0), 0.0);
+        assert_eq!(feed_forward(f32::NAN), 0.0);
+        assert!(close(feed_forward(60.0), feed_forward(V_MAX_KMH)));
+        // Monotonic: a faster set velocity never feeds forward less.
+        let mut last = 0.0;
+        for i in 0..=450 {
+            let ff = feed_forward(i as f32 * 0.1);
+            assert!(ff >= last, "{i}");
+            last = ff;
+        }
+    }
+
+    #[test]
+    fn feed_forward_fades_out_above_the_set_velocity() {
+        let fade = PI_FEED_FORWARD_FADE_KMH;
+        let full = feed_forward(40.0);
+        let at = |over: f32| VelocityController::new(PiParamSet::Road).step(40.0, 40.0 + over);
+        // Within the f32 resolution of a speed near 40 km/h (the deviation is v_set - v_sc).
+        let near = |a: f32, b: f32| (a - b).abs() < 1e-3 * full;
+        // At and below the set velocity: the whole calibrated load.
+        assert!(close(at(0.0).feed_forward_pct, full));
+        assert!(close(at(-1.0).feed_forward_pct, full));
+        // Linear to nothing at PI_FEED_FORWARD_FADE_KMH over.
+        assert!(near(at(fade / 2.0).feed_forward_pct, full / 2.0));
+        assert!(near(at(fade * 0.9).feed_forward_pct, full * 0.1));
+        assert!(near(at(fade).feed_forward_pct, 0.0));
+        assert_eq!(at(fade + 0.1).feed_forward_pct, 0.0);
+        assert_eq!(at(fade + 1.0).feed_forward_pct, 0.0);
+    }
+
+    #[test]
+    fn the_integrator_trims_the_feed_forward_down() {
+        // A load lighter than calibrated: held 0.2 km/h above the set velocity, the I term goes
+        // negative and lowers the demand below the feed-forward, never below 0 in total.
+        let mut c = VelocityController::new(PiParamSet::Road);
+        let mut s = c.step(40.0, 40.2);
+        for _ in 0..200_000 {
+            s = c.step(40.0, 40.2);
+            assert!(s.feed_forward_pct + s.i_term >= -1e-3, "{s:?}");
+        }
+        assert!(s.i_term < 0.0, "{s:?}");
+        // Conditional integration stops it where the demand reaches 0 (one sample's step).
+        assert!(s.demand_pct < 0.05, "{s:?}");
     }
 
     #[test]
@@ -328,18 +426,19 @@ mod tests {
             c.step(30.0, 29.0);
         }
         assert!(c.integral() > 0.0);
-        // Step in set velocity: dev 15 > T_I -> reset, P only.
+        // Step in set velocity: dev 15 > T_I -> reset, P and the feed-forward only.
         let s = c.step(45.0, 30.0);
         assert!(!s.integrator_enabled);
         assert_eq!(c.integral(), 0.0);
         assert_eq!(s.i_term, 0.0);
-        // Overspeed beyond the band resets too (Band gate) ...
+        // Overspeed beyond the band resets too (Band gate), the feed-forward with it ...
         for _ in 0..10 {
             c.step(30.0, 29.0);
         }
         let s = c.step(30.0, 40.0);
         assert!(!s.integrator_enabled);
         assert_eq!(c.integral(), 0.0);
+        assert_eq!(s.feed_forward_pct, 0.0);
         assert_eq!(s.throttle_pct, 0.0);
         // ... but not with the literal signed reading.
         c.set_gate(IntegratorGate::Signed);
@@ -372,11 +471,13 @@ mod tests {
         assert!(s.integrator_enabled);
         assert!(c.integral() < charged);
         assert!(s.throttle_pct > 0.0);
-        // 0.6 km/h over (> PI_ROAD.overspeed_reset_kmh): reset, P alone closes the valve.
+        // 0.6 km/h over (> PI_ROAD.overspeed_reset_kmh): reset, the feed-forward has faded
+        // out, P alone closes the valve.
         const { assert!(PI_ROAD.overspeed_reset_kmh < 0.6) };
         let s = c.step(45.0, 45.6);
         assert!(!s.integrator_enabled);
         assert_eq!(c.integral(), 0.0);
+        assert_eq!(s.feed_forward_pct, 0.0);
         assert_eq!(s.demand_pct, 0.0);
         assert_eq!(s.throttle_pct, 0.0);
     }
@@ -446,13 +547,15 @@ mod tests {
         // Held 1 km/h below set at 40 km/h for a long time (say, a steep hill at full throttle).
         for _ in 0..100_000 {
             let s = c.step(41.0, 40.0);
-            assert!(s.i_term <= 100.0 && s.i_term >= 0.0);
+            let fed = s.feed_forward_pct + s.i_term;
+            assert!((0.0..=100.0).contains(&fed), "{s:?}");
             assert!(s.throttle_pct <= 100.0);
         }
         let g = gains(&PI_ROAD, 40.0, 41.0);
-        // Conditional integration stops at saturation: P (kp * 1 km/h) + I <= 100 %.
-        assert!(g.kp + g.ki * c.integral() <= 100.0 + 1e-3);
-        assert!(g.kp + g.ki * c.integral() >= 100.0 - g.ki * 1.0 - 1e-3);
+        let ff = feed_forward(41.0);
+        // Conditional integration stops at saturation: FF + P (kp * 1 km/h) + I <= 100 %.
+        assert!(ff + g.kp + g.ki * c.integral() <= 100.0 + 1e-3);
+        assert!(ff + g.kp + g.ki * c.integral() >= 100.0 - g.ki * 1.0 - 1e-3);
         // So as soon as the speed is reached the throttle comes off at once (no windup).
         let s = c.step(41.0, 41.5);
         assert!(s.throttle_pct < 100.0);

@@ -292,10 +292,11 @@ proptest! {
         for (v_set, v_sc) in seq {
             let s = c.step(v_set, v_sc);
             let ki = gains(&set.params(), v_sc, v_set).ki;
-            let i_contribution = ki * c.integral();
-            prop_assert!(c.integral() >= 0.0);
-            prop_assert!(i_contribution <= 100.0 + 1e-3, "K_I * S = {}", i_contribution);
-            prop_assert!(s.i_term >= 0.0 && s.i_term <= 100.0);
+            // The integrator trims the feed-forward: FF + K_I * S stays inside the I-term limits.
+            let fed = s.feed_forward_pct + ki * c.integral();
+            prop_assert!((-1e-3..=100.0 + 1e-3).contains(&fed), "FF + K_I * S = {}", fed);
+            let fed_term = s.feed_forward_pct + s.i_term;
+            prop_assert!((-1e-3..=100.0 + 1e-3).contains(&fed_term), "FF + I = {}", fed_term);
             prop_assert!(s.p_term >= -100.0 && s.p_term <= 100.0);
             prop_assert!(s.throttle_pct >= 0.0 && s.throttle_pct <= 100.0);
         }

@@ -13,7 +13,7 @@ use vc_ecu::params::{
 };
 use vc_ecu::throttle_map::valve_for_demand;
 use vc_ecu::tss_emulation::{emulated_tss_hz, pwm_setting};
-use vc_ecu::velocity_controller::{gains, IntegratorGate, VelocityController};
+use vc_ecu::velocity_controller::{feed_forward, gains, IntegratorGate, VelocityController};
 use vc_ecu::wheel_speed::{
     cross_check_bound_kmh, eq1_speed_kmh, rear_wheel_state, PulseSpeedSensor, RearWheel, WheelSpeed,
 };
@@ -287,8 +287,13 @@ fn eq10_first_step_hand_computed() {
     assert!(close(s.p_term, kp * 3.0));
     assert!(close(c.integral(), 3.0));
     assert!(close(s.i_term, ki * 3.0));
-    assert!(close(s.demand_pct, kp * 3.0 + ki * 3.0));
-    assert!(close(s.throttle_pct, valve_for_demand(kp * 3.0 + ki * 3.0)));
+    let ff = feed_forward(30.0);
+    assert!(close(s.feed_forward_pct, ff));
+    assert!(close(s.demand_pct, ff + kp * 3.0 + ki * 3.0));
+    assert!(close(
+        s.throttle_pct,
+        valve_for_demand(ff + kp * 3.0 + ki * 3.0)
+    ));
 }
 
 fn integrator_is_a_per_sample_sum() {
@@ -334,12 +339,14 @@ fn i_term_clamped_and_no_windup() {
     let mut c = VelocityController::new(PiParamSet::Road);
     for _ in 0..100_000 {
         let s = c.step(41.0, 40.0);
-        assert!(s.i_term <= 100.0 && s.i_term >= 0.0);
+        let fed = s.feed_forward_pct + s.i_term;
+        assert!((0.0..=100.0).contains(&fed));
         assert!(s.throttle_pct <= 100.0);
     }
     let g = gains(&PI_ROAD, 40.0, 41.0);
-    assert!(g.kp + g.ki * c.integral() <= 100.0 + 1e-3);
-    assert!(g.kp + g.ki * c.integral() >= 100.0 - g.ki - 1e-3);
+    let ff = feed_forward(41.0);
+    assert!(ff + g.kp + g.ki * c.integral() <= 100.0 + 1e-3);
+    assert!(ff + g.kp + g.ki * c.integral() >= 100.0 - g.ki - 1e-3);
     let s = c.step(41.0, 41.5);
     assert!(s.throttle_pct < 100.0);
 }
