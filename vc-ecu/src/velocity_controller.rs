@@ -56,9 +56,10 @@
 //!   real butterfly is strongly progressive). Limits and conditional integration apply to the
 //!   demand.
 //!
-//! Closed loop in `mb-sim` (road set, seed 1): S1 overshoot 0.03 km/h, at most 0.05 km/h at
-//! any step-test step above 11 km/h, S2 overshoot 0.56 km/h; over the robustness matrix of
-//! off-nominal plants at most 0.29 km/h (docs/simulation.md, "Robustness"). Without the
+//! Closed loop in `mb-sim` (road set, seed 1, nominal plant): S1 overshoot 0.005 km/h, at most
+//! 0.008 km/h at any step-test set point of 12 km/h or more, S2 overshoot 0.27 km/h; over the
+//! robustness matrix of off-nominal plants at most 0.103 km/h (docs/simulation.md,
+//! "Robustness"). Without the
 //! linearisation the same gains overshoot 0.6 km/h in S1 and 0.85 km/h at the full-grip step; the crate README
 //! compares the alternatives measured in closed loop.
 //!
