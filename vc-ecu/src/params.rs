@@ -170,9 +170,10 @@ pub const PI_APPROACH_HORIZON_S: f32 = 2.0;
 /// km/h: the road-load calibration the velocity controller feeds forward, so that Eq. 10's
 /// integrator only trims the residual of an actual load that differs from it.
 ///
-/// Source (choice): the settled valve openings of the nominal step test in `mb-sim` (10, 20,
-/// 30, 40, 45 km/h: 18.7, 22.1, 28.3, 40.8, 50.4 %) read back through the valve
-/// characteristic. On the scooter it is measured once like the characteristic: hold each speed
+/// Source (choice): the valve openings at the end of each step of the nominal step test in
+/// `mb-sim` with Eq. 10 alone (20, 30, 40, 45 km/h: 22.1, 28.3, 40.8, 50.4 %; the 10 km/h step
+/// ended at 9.7 km/h with 18.7 %) read back through the valve characteristic, at the demand's
+/// 95 % full-power scale. On the scooter it is measured once like the characteristic: hold each speed
 /// on level road in still air and record the valve opening.
 pub const ROAD_LOAD_DEMAND: [(f32, f32); 6] = [
     (0.0, 0.0),
