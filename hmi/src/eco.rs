@@ -17,16 +17,16 @@ pub const LEAF_FULL_ML: f64 = 50.0;
 /// (`sample-logs/road-cycle-original`, pooled as `mb-report` pools original rides). The
 /// mb-report test `hmi_reference` re-derives it from that log and fails when it drifts.
 pub const ORIGINAL_MODE_RATES_UL_PER_S: [Option<f64>; BANDS] = [
-    Some(0.0),
-    Some(0.0),
-    Some(0.0),
-    Some(0.0),
-    Some(0.0),
-    Some(0.0),
-    Some(0.0),
-    Some(0.0),
-    Some(0.0),
-    Some(0.0),
+    Some(9.8692),
+    Some(154.6452),
+    Some(145.0828),
+    Some(144.1850),
+    Some(164.2403),
+    Some(77.3767),
+    Some(110.1435),
+    Some(239.9474),
+    Some(266.2117),
+    Some(278.2455),
 ];
 
 /// The reference the HMI scores against.

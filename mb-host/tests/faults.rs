@@ -45,5 +45,8 @@ fn a_bad_fault_is_a_usage_error_that_names_the_kinds() {
     let out = run(&["simulate", "s1", "--fault", "tva-stuk", "-o", "unused"]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("unknown fault `tva-stuk`") && err.contains("tva-stuck"), "{err}");
+    assert!(
+        err.contains("unknown fault `tva-stuk`") && err.contains("tva-stuck"),
+        "{err}"
+    );
 }

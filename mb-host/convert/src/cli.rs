@@ -38,6 +38,10 @@ pub struct ConvertArgs {
     /// Same topics and values either way.
     #[arg(long, value_enum, default_value_t = Encoding::Json)]
     pub encoding: Encoding,
+    /// Leave out /hmi/dashboard, the HMI's screen as the rider saw it (rendered by the HMI's
+    /// own code from the logged frames, 5 PNG images per second; the slowest topic to write).
+    #[arg(long)]
+    pub no_dashboard: bool,
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
@@ -110,6 +114,7 @@ pub fn run_convert(args: ConvertArgs) -> Result<Outcome, ConvertError> {
         compression_level: args.zstd_level,
         compression_threads: args.zstd_threads,
         encoding: args.encoding,
+        dashboard: !args.no_dashboard,
         ..ConvertOptions::new(args.output)
     };
     let summary = crate::convert(&args.inputs, &options, &mut print_issue)?;

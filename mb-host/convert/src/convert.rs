@@ -10,6 +10,7 @@ use std::fs::File;
 use std::io::{self, BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
 
+use crate::dashboard::Dashboard;
 use crate::encoding::{ChannelSchema, Codec, Encoding};
 use crate::mcap_out::McapWriter;
 
@@ -62,6 +63,8 @@ pub struct ConvertOptions {
     pub chunk_size: u64,
     /// Message encoding of every channel.
     pub encoding: Encoding,
+    /// Write `/hmi/dashboard`, the HMI's screen rendered from the logged frames.
+    pub dashboard: bool,
 }
 
 impl ConvertOptions {
@@ -74,6 +77,7 @@ impl ConvertOptions {
             compression_threads: None,
             chunk_size: DEFAULT_CHUNK_SIZE,
             encoding: Encoding::Json,
+            dashboard: true,
         }
     }
 }
@@ -310,7 +314,8 @@ fn write_file(
     let mcap_err = mcap_error(&file.path);
     let mut out = McapOut::new(open_mcap(&file.path, options)?, options.encoding, tap);
     write_header(&mut out.writer, file.sessions).map_err(&mcap_err)?;
-    let modes = write_records(&mut out, file, progress, summary, report).map_err(&mcap_err)?;
+    let modes = write_records(&mut out, file, options.dashboard, progress, summary, report)
+        .map_err(&mcap_err)?;
     write_mode_metadata(&mut out.writer, &modes).map_err(&mcap_err)?;
     out.finish(summary).map_err(&mcap_err)?;
     summary.input_bytes += file.sessions.iter().map(Session::size).sum::<u64>();
@@ -386,6 +391,7 @@ const PROGRESS_EVERY: usize = 8192;
 fn write_records(
     out: &mut McapOut,
     file: &OutputFile,
+    dashboard: bool,
     progress: &Progress,
     summary: &mut ConvertSummary,
     report: &mut dyn FnMut(&Issue, &mut ConvertSummary),
@@ -394,6 +400,10 @@ fn write_records(
     let positions = ProgressMap::new(file);
     let mut extractors: Vec<Extractor> = sessions.iter().map(Extractor::for_session).collect();
     let mut modes: Vec<ModeTally> = vec![ModeTally::default(); sessions.len()];
+    let mut dashboards: Vec<Dashboard> = match dashboard {
+        true => sessions.iter().map(|_| Dashboard::default()).collect(),
+        false => Vec::new(),
+    };
     let streams: Vec<TaggedRecords> = sessions
         .iter()
         .enumerate()
@@ -416,6 +426,9 @@ fn write_records(
         match &timed.record {
             Record::Can(frame) => {
                 out.can_raw(t, frame)?;
+                if let Some(d) = dashboards.get_mut(session) {
+                    out.dashboard(t, d, frame)?;
+                }
                 if let Some(msg) = decode::decode(frame) {
                     out.can_message(t, &msg)?;
                     extractor.feed_message(&msg, &mut |s| samples.push(s));
@@ -734,6 +747,21 @@ impl<'t> McapOut<'t> {
     fn can_raw(&mut self, t: u64, frame: &mb_rides::HostFrame) -> io::Result<()> {
         let channel = self.fixed_channel(topics::CAN_RAW)?;
         self.emit(channel, t, |c, b| c.can_raw(b, frame))
+    }
+
+    /// Feeds a frame to the session's dashboard and writes the image that is due.
+    fn dashboard(
+        &mut self,
+        t: u64,
+        dashboard: &mut Dashboard,
+        frame: &mb_rides::HostFrame,
+    ) -> io::Result<()> {
+        let Some(png) = dashboard.on_host_frame(t, frame) else {
+            return Ok(());
+        };
+        let channel = self.fixed_channel(topics::HMI_DASHBOARD)?;
+        let image = topics::messages::CompressedImage::dashboard(t, &png);
+        self.emit(channel, t, |c, b| c.message(b, &image))
     }
 
     fn can_message(&mut self, t: u64, msg: &mb_rides::decode::DecodedMessage) -> io::Result<()> {

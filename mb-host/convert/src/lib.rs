@@ -9,6 +9,7 @@
 
 pub mod cli;
 pub mod convert;
+pub mod dashboard;
 pub mod encoding;
 pub mod export;
 pub mod inspect;

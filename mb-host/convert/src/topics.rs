@@ -3,8 +3,9 @@
 //! Every channel uses message encoding `json` and schema encoding `jsonschema`. Each fixed topic
 //! is one Rust type in [`messages`]: serde writes its payload, schemars derives its JSON schema
 //! ([`schema_of`]), and [`Message::encode`] writes the same bytes as serde (faster, for the
-//! busy topics). Two topics use Foxglove's well-known schemas (named exactly `foxglove.Log` and
-//! `foxglove.FrameTransform`, with the fields Foxglove's JSON schema definitions give them); the
+//! busy topics). Three topics use Foxglove's well-known schemas (named exactly `foxglove.Log`,
+//! `foxglove.FrameTransform` and `foxglove.CompressedImage`, with the fields Foxglove's JSON
+//! schema definitions give them); the
 //! others are this project's own, named `mb.<Topic>`. `bytes` fields are base64 strings
 //! (`contentEncoding: base64`), as Foxglove's JSON rules require. A `/can/<Message>` topic's
 //! schema and payload both come from the DBC message's spec ([`CanLayout`]).
@@ -44,10 +45,13 @@ pub const ECU_STATE: &str = "/ecu/state";
 pub const BATTERY: &str = "/power/battery";
 pub const RTC_SYNC: &str = "/time/rtc_sync";
 pub const EVENTS: &str = "/events";
+pub const HMI_DASHBOARD: &str = "/hmi/dashboard";
 
 /// Frame ids of `/imu/attitude`.
 pub const LEVEL_FRAME: &str = "level";
 pub const VEHICLE_FRAME: &str = "scooter";
+/// Frame id of `/hmi/dashboard`.
+pub const DASHBOARD_FRAME: &str = "hmi";
 
 /// The message type of a fixed topic: the one definition of its payload and its schema.
 pub trait Message: Serialize + schemars::JsonSchema {
@@ -78,7 +82,7 @@ const fn fixed<M: Message>() -> FixedTopic {
 }
 
 /// Every fixed topic.
-const TOPICS: [FixedTopic; 14] = [
+const TOPICS: [FixedTopic; 15] = [
     fixed::<messages::CanRaw<'static>>(),
     fixed::<messages::Velocity>(),
     fixed::<messages::Throttle>(),
@@ -93,6 +97,7 @@ const TOPICS: [FixedTopic; 14] = [
     fixed::<messages::Battery>(),
     fixed::<messages::RtcSync>(),
     fixed::<messages::Log<'static>>(),
+    fixed::<messages::CompressedImage<'static>>(),
 ];
 
 /// Every fixed topic's name.
@@ -802,9 +807,30 @@ mod tests {
                 (BATTERY, "mb.Battery"),
                 (RTC_SYNC, "mb.RtcSync"),
                 (EVENTS, "foxglove.Log"),
+                (HMI_DASHBOARD, "foxglove.CompressedImage"),
             ]
         );
         assert!(schema("/no/such/topic").is_none());
+    }
+
+    #[test]
+    fn dashboard_image_has_foxgloves_compressed_image_fields() {
+        let (_, doc) = schema(HMI_DASHBOARD).unwrap();
+        let properties = doc["properties"].as_object().unwrap();
+        let mut fields: Vec<&str> = properties.keys().map(String::as_str).collect();
+        fields.sort_unstable();
+        assert_eq!(fields, ["data", "format", "frame_id", "timestamp"]);
+        assert_eq!(properties["data"]["contentEncoding"], "base64");
+        assert_eq!(properties["timestamp"]["title"], "time");
+        let mut payload = Vec::new();
+        let image = messages::CompressedImage::dashboard(1_500_000_000, b"\x89PNG");
+        image.encode(&mut payload);
+        let v: Value = serde_json::from_slice(&payload).unwrap();
+        assert_eq!(
+            v,
+            json!({"timestamp": {"sec": 1, "nsec": 500_000_000}, "frame_id": "hmi",
+                   "data": "iVBORw==", "format": "png"})
+        );
     }
 
     fn time_schema(description: &str) -> Value {

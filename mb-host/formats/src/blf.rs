@@ -232,7 +232,9 @@ impl BlfReader {
                 if !(OBJ_BASE..=MAX_OBJECT).contains(&size) {
                     self.issue(here, format!("object size {size} out of range"));
                     self.outer_pos += 4;
-                    return self.resync(here + 4) || true;
+                    // Skipping the bad signature is progress, whether or not a new one follows.
+                    self.resync(here + 4);
+                    return true;
                 }
                 let padded = size + size % 4;
                 let available = rest.len();
@@ -366,7 +368,7 @@ impl BlfReader {
             return false;
         }
         let size = u32_at(obj, 8) as usize;
-        if size < OBJ_BASE + OBJ_V1 || size > MAX_OBJECT {
+        if !(OBJ_BASE + OBJ_V1..=MAX_OBJECT).contains(&size) {
             self.inner_pos += skip + 4;
             let offset = self.container_offset;
             self.issue(offset, format!("object size {size} out of range"));

@@ -130,9 +130,9 @@ impl Reader {
         };
         let inner = match format {
             Format::Candump => text(Box::new(CandumpLines)),
-            Format::Asc => text(Box::new(asc::AscParser::default())),
-            Format::Trc => text(Box::new(trc::TrcParser::default())),
-            Format::Gvret => text(Box::new(gvret::GvretParser::default())),
+            Format::Asc => text(Box::<asc::AscParser>::default()),
+            Format::Trc => text(Box::<trc::TrcParser>::default()),
+            Format::Gvret => text(Box::new(gvret::GvretParser)),
             Format::Blf => Inner::Blf(Box::default()),
         };
         Self { inner }

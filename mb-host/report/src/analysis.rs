@@ -20,8 +20,9 @@ use crate::stats::Running;
 /// Longest interval between velocity samples that is integrated, s.
 pub const MAX_GAP_S: f64 = 1.0;
 
-/// Upper edges of the speed bands, km/h; a last band takes everything above.
-pub const SPEED_BAND_EDGES_KMH: [f64; 9] = [2.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 44.0];
+/// Upper edges of the speed bands, km/h; a last band takes everything above. The eco-score
+/// model's bands, shared with the HMI.
+pub use eco_score::SPEED_BAND_EDGES_KMH;
 
 /// Upper edges of the gradient bins, % (uphill positive); a last bin takes everything above.
 pub const GRADIENT_EDGES_PERCENT: [f64; 6] = [-6.0, -3.0, -1.0, 1.0, 3.0, 6.0];

@@ -1,8 +1,9 @@
 //! The eco-score: fuel saved against what original mode would have used for the same speed
 //! profile.
 //!
-//! The reference is measured, not modelled: the fuel rate (ul/s) of original-mode rides in each
-//! speed band (`analysis::SPEED_BAND_EDGES_KMH`), pooled over all original-mode rides given. A
+//! The model (speed bands, reference rates, score) is the `eco-score` crate, the same the HMI
+//! scores the ride with live. Here the reference is measured, not modelled: the fuel rate (ul/s)
+//! of original-mode rides in each speed band, pooled over all original-mode rides given. A
 //! ride's expected fuel is the sum over bands of its time in the band times the reference rate;
 //! its score is
 //!
@@ -17,17 +18,15 @@
 
 use serde::Serialize;
 
-use crate::analysis::{Mode, RideAccumulator, SPEED_BAND_EDGES_KMH};
+use crate::analysis::{Mode, RideAccumulator};
 
-/// Least reference time in a band for the band to be used, s.
-pub const MIN_REFERENCE_S: f64 = 5.0;
-
-const BANDS: usize = SPEED_BAND_EDGES_KMH.len() + 1;
+pub use eco_score::MIN_REFERENCE_S;
 
 /// Reference fuel rates per speed band, from original-mode rides.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EcoReference {
-    rate_ul_per_s: [Option<f64>; BANDS],
+    /// The rates, in the model shared with the HMI.
+    pub model: eco_score::Reference,
     /// Number of original-mode rides pooled.
     pub rides: usize,
 }
@@ -47,35 +46,32 @@ pub struct EcoScore {
     pub reference_rides: usize,
 }
 
+/// A ride's time and fuel per speed band, as the eco-score model takes them.
+pub fn speed_profile(ride: &RideAccumulator) -> eco_score::SpeedProfile {
+    let mut profile = eco_score::SpeedProfile::default();
+    for (band, bin) in profile.bands.iter_mut().zip(ride.speed_bins.iter()) {
+        band.time_s = bin.time_s;
+        band.fuel_ul = bin.fuel_ul;
+    }
+    profile
+}
+
 impl EcoReference {
     /// Pools the original-mode rides (not mixed, with fuel) of `rides`; None when there is none.
     pub fn from_rides<'a>(
         rides: impl IntoIterator<Item = &'a RideAccumulator>,
     ) -> Option<EcoReference> {
-        let mut time = [0.0f64; BANDS];
-        let mut fuel = [0.0f64; BANDS];
+        let mut pooled = eco_score::SpeedProfile::default();
         let mut n = 0;
         for r in rides {
             if r.dominant_mode() != (Some(Mode::Original), false) || r.injections == 0 {
                 continue;
             }
             n += 1;
-            for (i, b) in r.speed_bins.iter().enumerate().take(BANDS) {
-                time[i] += b.time_s;
-                fuel[i] += b.fuel_ul;
-            }
+            pooled.merge(&speed_profile(r));
         }
-        if n == 0 {
-            return None;
-        }
-        let mut rate_ul_per_s = [None; BANDS];
-        for i in 0..BANDS {
-            if time[i] >= MIN_REFERENCE_S {
-                rate_ul_per_s[i] = Some(fuel[i] / time[i]);
-            }
-        }
-        Some(EcoReference {
-            rate_ul_per_s,
+        (n > 0).then(|| EcoReference {
+            model: eco_score::Reference::from_profile(&pooled),
             rides: n,
         })
     }
@@ -85,23 +81,12 @@ impl EcoReference {
         if ride.injections == 0 {
             return None;
         }
-        let (mut expected, mut actual, mut covered_s, mut total_s) = (0.0, 0.0, 0.0, 0.0);
-        for (b, rate) in ride.speed_bins.iter().zip(self.rate_ul_per_s.iter()) {
-            total_s += b.time_s;
-            if let Some(rate) = rate {
-                expected += b.time_s * rate;
-                actual += b.fuel_ul;
-                covered_s += b.time_s;
-            }
-        }
-        if expected <= 0.0 || total_s <= 0.0 {
-            return None;
-        }
+        let s = self.model.score(&speed_profile(ride))?;
         Some(EcoScore {
-            score_percent: (expected - actual) / expected * 100.0,
-            saved_ml: (expected - actual) / 1000.0,
-            expected_ml: expected / 1000.0,
-            coverage_percent: covered_s / total_s * 100.0,
+            score_percent: s.score_percent,
+            saved_ml: s.saved_ul / 1000.0,
+            expected_ml: s.expected_ul / 1000.0,
+            coverage_percent: s.coverage_percent,
             reference_rides: self.rides,
         })
     }
@@ -110,6 +95,7 @@ impl EcoReference {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use eco_score::BANDS;
 
     fn ride(mode: Mode, band: usize, time_s: f64, fuel_ul: f64) -> RideAccumulator {
         let mut r = RideAccumulator::default();

@@ -229,8 +229,8 @@ fn every_bus_frame_in_the_log(r: &Ride) {
     for rec in &r.records {
         if let RecordKind::Can(c) = rec.kind {
             // The box's own frames (the DBC's MB node) are logged as sent.
-            let own = [MbHeartbeat::ID, MbStatus::ID, MbStats::ID, MbEngine::ID]
-                .contains(&(c.id as u16));
+            let own =
+                [MbHeartbeat::ID, MbStatus::ID, MbStats::ID, MbEngine::ID].contains(&(c.id as u16));
             let expected = if own { Direction::Tx } else { Direction::Rx };
             assert_eq!(c.direction, expected, "{}: {c:?}", r.name);
             logged.push((rec.t_us, c.id as u16, c.data().to_vec()));

@@ -594,6 +594,40 @@ impl Message for FrameTransform {
     const SCHEMA_NAME: &'static str = "foxglove.FrameTransform";
 }
 
+// Foxglove's well-known `foxglove.CompressedImage` (its fields and descriptions as Foxglove
+// defines them): the HMI's dashboard as a PNG.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, JsonSchema)]
+/// A compressed image
+pub struct CompressedImage<'a> {
+    /// Timestamp of image
+    pub timestamp: Time,
+    /// Frame of reference for the image. The origin of the frame is the optical center of the camera. +x points to the right in the image, +y points down, and +z points into the plane of the image.
+    pub frame_id: &'a str,
+    /// Compressed image data
+    pub data: Base64<'a>,
+    /// Image format
+    ///
+    /// Supported values: `webp`, `jpeg`, `png`, `avif`
+    pub format: &'a str,
+}
+
+impl<'a> CompressedImage<'a> {
+    /// The dashboard PNG `png` at `time_ns`.
+    pub fn dashboard(time_ns: u64, png: &'a [u8]) -> Self {
+        Self {
+            timestamp: Time::from_ns(time_ns),
+            frame_id: super::DASHBOARD_FRAME,
+            data: Base64(png),
+            format: "png",
+        }
+    }
+}
+
+impl Message for CompressedImage<'_> {
+    const TOPIC: &'static str = super::HMI_DASHBOARD;
+    const SCHEMA_NAME: &'static str = "foxglove.CompressedImage";
+}
+
 /// Foxglove's `time`: seconds and nanoseconds since 1970.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, JsonSchema)]
 #[schemars(title = "time")]
