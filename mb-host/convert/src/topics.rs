@@ -725,7 +725,9 @@ mod tests {
     #[test]
     fn every_fixed_topic_has_a_sample_or_frame_that_writes_it() {
         let mut runner = proptest::test_runner::TestRunner::deterministic();
-        let mut seen: Vec<&str> = vec![CAN_RAW, IMU_EULER];
+        // Topics written outside the sample path (the dashboard by its renderer, tested in
+        // dashboard.rs).
+        let mut seen: Vec<&str> = vec![CAN_RAW, IMU_EULER, HMI_DASHBOARD];
         for _ in 0..2000 {
             let s = sample().new_tree(&mut runner).unwrap().current();
             seen.push(sample_topic(&s));

@@ -499,7 +499,9 @@ pub fn render_text(report: &Report) -> String {
                     s,
                     "  eco-score {} % (saved {:.1} ml against {:.1} ml expected in original mode for this speed profile; {:.0} % of the time covered)",
                     signed(e.score_percent, 1),
-                    e.saved_ml,
+                    // What rounds to 0.0 prints as 0.0, never -0.0 (an original ride scored
+                    // against the pool it is part of).
+                    if e.saved_ml.abs() < 0.05 { 0.0 } else { e.saved_ml },
                     e.expected_ml,
                     e.coverage_percent
                 );

@@ -176,13 +176,24 @@ fn ignition_within_half_a_degree(r: &Ride) {
 
 fn attitude_within_half_a_degree_once_settled(r: &Ride) {
     // Settled: 5 filter time constants after the recording started and after the last time
-    // the scooter accelerated by more than 0.03 m/s² (the accelerometer then measures gravity
-    // only).
+    // the scooter's acceleration, averaged over the filter's 1 s time constant, exceeded
+    // 0.03 m/s² (the filtered accelerometer then measures gravity only). The average, not the
+    // instant: at the limit the controller's corrections are brief ±0.03-0.05 m/s² blips
+    // around a mean of ~0.003 m/s², which the filter averages out.
     const SETTLE_US: u64 = 5_000_000;
+    const WINDOW_US: u64 = 1_000_000;
+    let attitude = &r.out.truth.attitude;
     let mut quiet_since = 0u64;
+    let (mut first, mut sum) = (0usize, 0.0f64);
     let mut settled: HashMap<u64, (f64, f64)> = HashMap::new();
-    for (t, roll, pitch, a) in &r.out.truth.attitude {
-        if a.abs() > 0.03 {
+    for (i, (t, roll, pitch, a)) in attitude.iter().enumerate() {
+        sum += a;
+        while attitude[first].0 + WINDOW_US <= *t {
+            sum -= attitude[first].3;
+            first += 1;
+        }
+        let mean_a = sum / (i + 1 - first) as f64;
+        if mean_a.abs() > 0.03 {
             quiet_since = *t;
         }
         if t.saturating_sub(quiet_since) >= SETTLE_US && *t >= r.start_us + SETTLE_US {
