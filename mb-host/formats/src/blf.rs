@@ -433,6 +433,15 @@ fn copy_data(frame: &mut HostFrame, src: &[u8], len: usize) {
 }
 
 /// channel u16, flags u8, dlc u8, id u32, data[8].
+/// The direction bit of a CAN_MESSAGE(2) / CAN_FD_MESSAGE flags byte.
+fn direction_of(flags: u8) -> Direction {
+    if flags & DIR_TX != 0 {
+        Direction::Tx
+    } else {
+        Direction::Rx
+    }
+}
+
 fn can_message(b: &[u8]) -> Option<HostFrame> {
     if b.len() < 16 {
         return None;
@@ -442,11 +451,7 @@ fn can_message(b: &[u8]) -> Option<HostFrame> {
     let mut f = HostFrame {
         interface: interface_of_channel(u32::from(u16_at(b, 0))),
         rtr: flags & REMOTE_FLAG != 0,
-        direction: Some(if flags & DIR_TX != 0 {
-            Direction::Tx
-        } else {
-            Direction::Rx
-        }),
+        direction: Some(direction_of(flags)),
         ..HostFrame::default()
     };
     id_fields(&mut f, u32_at(b, 4));
@@ -491,11 +496,7 @@ fn fd_message(b: &[u8]) -> Option<HostFrame> {
         fd: fd_flags & FD_EDL != 0,
         brs: fd_flags & FD_BRS != 0,
         esi: fd_flags & FD_ESI != 0,
-        direction: Some(if flags & DIR_TX != 0 {
-            Direction::Tx
-        } else {
-            Direction::Rx
-        }),
+        direction: Some(direction_of(flags)),
         ..HostFrame::default()
     };
     id_fields(&mut f, u32_at(b, 4));
